@@ -1,0 +1,38 @@
+# Two commands do all the set-up on a fresh clone:
+#   make mission   -> create .venv, install skytwin, fly a DT-assisted mission
+#   make test      -> create .venv, install skytwin with test tools, run the suite
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# Exact pin on purpose: torch 2.13.0's CPU build lies on this project's machines' disk
+# and installs in seconds; a plain `torch` would pull a multi-GB CUDA build. Override
+# on a GPU machine: make test TORCH_SPEC=torch
+TORCH_SPEC ?= torch==2.13.0
+
+.PHONY: test mission lint bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q "$(TORCH_SPEC)"
+	$(BIN)/pip install -q -e ".[test]"
+	touch $@
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q "$(TORCH_SPEC)"
+	$(BIN)/pip install -q -e .
+	touch $@
+
+test: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -q -n 2
+
+mission: $(VENV)/.installed
+	$(BIN)/skytwin mission --out results/mission
+
+lint: $(VENV)/.installed-test
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+clean:
+	rm -rf $(VENV) .pytest_cache

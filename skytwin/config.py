@@ -1,0 +1,398 @@
+"""Frozen, typed, validated configuration with the paper's defaults (DESIGN.md section 1).
+
+Every field carries its unit in its name and an allowed range. Construction validates:
+an out-of-range or non-finite value raises :class:`ConfigError` naming the field, the
+bad value and the allowed range; loading a file with an unknown key raises too, never a
+silent default.
+
+Example:
+    >>> cfg = Config()
+    >>> cfg.uav.v_max_mps
+    40.0
+    >>> cfg2 = cfg.override({"mission.n_users": 12, "uav.v_max_mps": 30})
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+INF = math.inf
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown or outside its allowed range."""
+
+
+def _rng(default: Any, lo: float = -INF, hi: float = INF, *, lo_open: bool = False) -> Any:
+    """A dataclass field with an allowed closed range [lo, hi] (or (lo, hi] if lo_open)."""
+    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open})
+
+
+def _range_text(lo: float, hi: float, lo_open: bool) -> str:
+    left = "(" if lo_open else "["
+    return f"{left}{lo}, {hi}]"
+
+
+def _check_number(owner: str, name: str, value: Any, meta: Mapping[str, Any]) -> None:
+    """Raise ConfigError unless value is a finite number inside the field's range."""
+    lo, hi, lo_open = meta["lo"], meta["hi"], meta["lo_open"]
+    allowed = _range_text(lo, hi, lo_open)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{owner}.{name} = {value!r} is not a number; allowed {allowed}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{owner}.{name} = {value!r} is not finite; allowed {allowed}")
+    too_low = value <= lo if lo_open else value < lo
+    if too_low or value > hi:
+        raise ConfigError(f"{owner}.{name} = {value!r} is out of range; allowed {allowed}")
+
+
+class _Validated:
+    """Mixin: validate every ranged numeric field (scalars and tuples) after init."""
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if "lo" not in f.metadata:
+                continue
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            values = value if isinstance(value, tuple) else (value,)
+            for v in values:
+                _check_number(owner, f.name, v, f.metadata)
+                if f.type == "int" and not isinstance(v, int):
+                    raise ConfigError(f"{owner}.{f.name} = {v!r} must be an integer")
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field checks; override in subclasses."""
+
+
+@dataclass(frozen=True)
+class AreaConfig(_Validated):
+    """The mission area and the state grid."""
+
+    size_x_m: float = _rng(1000.0, 0.0, 1e5, lo_open=True)
+    """Extent of the area along x [m]; x lies in [0, size_x_m]."""
+    size_y_m: float = _rng(1000.0, 0.0, 1e5, lo_open=True)
+    """Extent of the area along y [m]; y lies in [0, size_y_m]."""
+    height_m: float = _rng(150.0, 0.0, 1e4, lo_open=True)
+    """Height of the area [m]; also the scale of building heights in S2."""
+    grid_m: int = _rng(100, 1, 2000)
+    """Number of state-grid cells along x (m); cells are indexed [ix, iy]."""
+    grid_n: int = _rng(100, 1, 2000)
+    """Number of state-grid cells along y (n)."""
+
+    @property
+    def cell_x_m(self) -> float:
+        """Cell size along x [m]."""
+        return self.size_x_m / self.grid_m
+
+    @property
+    def cell_y_m(self) -> float:
+        """Cell size along y [m]."""
+        return self.size_y_m / self.grid_n
+
+
+@dataclass(frozen=True)
+class CityConfig(_Validated):
+    """Random city generation (DESIGN.md section 2)."""
+
+    n_buildings: int = _rng(8, 0, 500)
+    """Number of buildings; ignored when obstacle_ratio is set."""
+    obstacle_ratio: float | None = _rng(None, 0.0, 0.5)
+    """Target total building volume / area volume; None means use n_buildings."""
+    side_min_m: float = _rng(40.0, 0.0, 1e4, lo_open=True)
+    """Smallest footprint side [m] (each side drawn independently, uniform)."""
+    side_max_m: float = _rng(100.0, 0.0, 1e4, lo_open=True)
+    """Largest footprint side [m]."""
+    height_scale_m: float = _rng(100.0, 0.0, 1e4, lo_open=True)
+    """Rayleigh scale of building heights [m]."""
+    height_min_m: float = _rng(40.0, 0.0, 1e4)
+    """Heights below this are re-drawn [m]."""
+    height_max_m: float = _rng(150.0, 0.0, 1e4, lo_open=True)
+    """Heights above this are re-drawn [m]."""
+    gap_m: float = _rng(20.0, 0.0, 1e4)
+    """Least distance between two footprints [m]."""
+    start_clearance_m: float = _rng(60.0, 0.0, 1e4)
+    """No footprint within this horizontal distance of the UAV start [m]."""
+    gu_building_clearance_m: float = _rng(5.0, 0.0, 1e4)
+    """Least distance of a GU from any footprint [m]."""
+    gu_edge_clearance_m: float = _rng(10.0, 0.0, 1e4)
+    """Least distance of a GU from the area edge [m]."""
+    max_attempts: int = _rng(20000, 1, 10**8)
+    """Rejection-sampling attempts before generation fails with an error."""
+
+    def _check(self) -> None:
+        if self.side_min_m > self.side_max_m:
+            raise ConfigError(
+                f"CityConfig.side_min_m = {self.side_min_m} exceeds side_max_m = "
+                f"{self.side_max_m}; allowed side_min_m <= side_max_m"
+            )
+        if self.height_min_m >= self.height_max_m:
+            raise ConfigError(
+                f"CityConfig.height_min_m = {self.height_min_m} must be below height_max_m "
+                f"= {self.height_max_m}"
+            )
+
+
+@dataclass(frozen=True)
+class UavConfig(_Validated):
+    """UAV start, altitude band, speed and safety clearance."""
+
+    start_m: tuple[float, float, float] = _rng((10.0, 10.0, 20.0), 0.0, 1e5)
+    """Launch position (x, y, z) [m], beside the BS in the lower-left corner."""
+    z_min_m: float = _rng(10.0, 0.0, 1e4)
+    """Lowest allowed altitude [m]."""
+    z_max_m: float = _rng(140.0, 0.0, 1e4, lo_open=True)
+    """Highest allowed altitude [m]."""
+    v_max_mps: float = _rng(40.0, 0.0, 1e3, lo_open=True)
+    """Maximum speed [m/s]."""
+    clearance_m: float = _rng(5.0, 0.0, 1e3)
+    """Safety margin around obstacles [m]: a move passing closer is unsafe."""
+
+    def _check(self) -> None:
+        if self.z_min_m >= self.z_max_m:
+            raise ConfigError(
+                f"UavConfig.z_min_m = {self.z_min_m} must be below z_max_m = {self.z_max_m}"
+            )
+        if len(self.start_m) != 3:
+            raise ConfigError(f"UavConfig.start_m = {self.start_m!r} must have 3 entries")
+        if not self.z_min_m <= self.start_m[2] <= self.z_max_m:
+            raise ConfigError(
+                f"UavConfig.start_m z = {self.start_m[2]} outside [z_min_m, z_max_m] = "
+                f"[{self.z_min_m}, {self.z_max_m}]"
+            )
+
+
+@dataclass(frozen=True)
+class SlotConfig(_Validated):
+    """The slot protocol: BS-UAV, UAV-GU and UAV-BS sub-slots, and the episode limit."""
+
+    delta1_s: float = _rng(0.5, 0.0, 100.0, lo_open=True)
+    """BS-UAV sub-slot [s]."""
+    delta2_s: float = _rng(0.5, 0.0, 100.0, lo_open=True)
+    """UAV-GU sub-slot [s]; data per slot is rate * delta2_s."""
+    delta3_s: float = _rng(0.2, 0.0, 100.0)
+    """UAV-BS (sensing upload) sub-slot [s]."""
+    max_slots: int = _rng(500, 1, 10**7)
+    """Episode limit T [slots]."""
+
+    @property
+    def slot_s(self) -> float:
+        """Slot length delta_s = delta1 + delta2 + delta3 [s] (1.2 s by default)."""
+        return self.delta1_s + self.delta2_s + self.delta3_s
+
+
+@dataclass(frozen=True)
+class RadioConfig(_Validated):
+    """Link budget, antenna cones and fading (DESIGN.md section 1)."""
+
+    p_bs_dbm: float = _rng(40.0, -100.0, 100.0)
+    """BS transmit power [dBm]."""
+    p_uav_dbm: float = _rng(10.0, -100.0, 100.0)
+    """UAV transmit power [dBm]."""
+    bandwidth_hz: float = _rng(10e6, 0.0, 1e12, lo_open=True)
+    """Bandwidth B [Hz]."""
+    carrier_hz: float = _rng(2e9, 0.0, 1e13, lo_open=True)
+    """Carrier frequency f_c [Hz]."""
+    noise_dbm: float = _rng(-75.0, -300.0, 100.0)
+    """Noise power N_0 over the band [dBm]."""
+    beta_sen_rad: float = _rng(math.pi / 6, 0.0, math.pi / 2 - 1e-6, lo_open=True)
+    """Half-angle of the sensing cone [rad]."""
+    beta_com_rad: float = _rng(math.pi / 4, 0.0, math.pi / 2 - 1e-6, lo_open=True)
+    """Half-angle of the communication cone [rad]."""
+    gamma_los_db: float = _rng(0.1, 0.0, 200.0)
+    """Excess loss of a LoS link over free space [dB]."""
+    gamma_nlos_db: float = _rng(21.0, 0.0, 200.0)
+    """Excess loss of an NLoS link over free space [dB]."""
+    rician_k_db: float = _rng(15.0, -50.0, 100.0)
+    """Rician K-factor of LoS links [dB]."""
+    fading: bool = True
+    """Draw small-scale fading each slot; False gives the mean-power (no-fading) channel."""
+    bs_m: tuple[float, float, float] = _rng((0.0, 0.0, 25.0), 0.0, 1e5)
+    """BS antenna position (x, y, z) [m]; the BS-UAV link is always LoS."""
+
+
+@dataclass(frozen=True)
+class MissionConfig(_Validated):
+    """The users and their demand."""
+
+    n_users: int = _rng(10, 1, 1000)
+    """Number of ground users K."""
+    data_mbit: float = _rng(10.0, 0.0, 1e6, lo_open=True)
+    """Data Lambda_k each GU needs [Mbit]."""
+
+
+@dataclass(frozen=True)
+class SchedulerConfig(_Validated):
+    """User scheduling (DESIGN.md section 4); the paper's Algorithm 1 settings."""
+
+    method: str = "adaptive-sa"
+    """Solver name: adaptive-sa, classic-sa, random, greedy, exact (each optionally +ls)."""
+    t0: float = _rng(2000.0, 0.0, 1e12, lo_open=True)
+    """Initial temperature T0."""
+    cooling: float = _rng(0.998, 0.0, 1.0, lo_open=True)
+    """Cooling rate C_r per iteration."""
+    iterations: int = _rng(4000, 0, 10**8)
+    """Iterations I_max."""
+    op_bias: tuple[float, float, float] = _rng((3.0, 2.0, 1.0), 0.0, 1e6, lo_open=True)
+    """beta_o for swap, insert-move, reverse."""
+    op_sensitivity: tuple[float, float, float] = _rng((1.0, 1.1, 1.2), -1e3, 1e3)
+    """alpha_o for swap, insert-move, reverse."""
+
+
+@dataclass(frozen=True)
+class RewardConfig(_Validated):
+    """APF and reward weights (paper section V, DESIGN.md section 3)."""
+
+    apf_range_m: float = _rng(50.0, 0.0, 1e4, lo_open=True)
+    """APF distance threshold J_dp [m]."""
+    w1: float = _rng(100.0, 0.0, 1e6)
+    """Collision (averted or crash) penalty."""
+    w2: float = _rng(3.0, 0.0, 1e6)
+    """Low-speed penalty."""
+    j_vr: float = _rng(0.6, 0.0, 1.0, lo_open=True)
+    """Low-speed threshold as a fraction of v_max."""
+    w3: float = _rng(0.01, 0.0, 1e6)
+    """Time penalty per slot index."""
+    w4: float = _rng(2.0, 0.0, 1e6)
+    """Service reward per Mbit/s of R_uk."""
+    b4: float = _rng(1.0, 0.0, 1e6)
+    """Service reward bias."""
+    w51: float = _rng(3.0, 0.0, 1e6)
+    """Distance reward weight outside the +-J_dr band."""
+    w52: float = _rng(1.0, 0.0, 1e6)
+    """Distance reward weight inside the band."""
+    j_dr_m: float = _rng(20.0, 0.0, 1e4)
+    """Distance reward band J_dr [m]."""
+    w6: float = _rng(0.5, 0.0, 1e6)
+    """Exploration reward per newly covered cell."""
+    w7: float = _rng(500.0, 0.0, 1e9)
+    """Completion reward."""
+
+
+@dataclass(frozen=True)
+class TD3Config(_Validated):
+    """TD3/DDPG hyper-parameters (paper values plus standard TD3 ones)."""
+
+    lr: float = _rng(1e-4, 0.0, 1.0, lo_open=True)
+    """Adam learning rate (actor and critic)."""
+    buffer_size: int = _rng(300_000, 1, 10**9)
+    """Replay buffer capacity [transitions]."""
+    batch_size: int = _rng(256, 1, 10**6)
+    """Mini-batch size M_b."""
+    gamma: float = _rng(0.99, 0.0, 1.0)
+    """Discount factor."""
+    policy_delay: int = _rng(2, 1, 1000)
+    """Critic updates per actor (and target) update d_e."""
+    tau: float = _rng(0.005, 0.0, 1.0, lo_open=True)
+    """Soft target update rate."""
+    exploration_noise: float = _rng(0.1, 0.0, 10.0)
+    """Std of Gaussian exploration noise, in [-1, 1] action units."""
+    target_noise: float = _rng(0.2, 0.0, 10.0)
+    """Std of target policy smoothing noise; 0 disables smoothing."""
+    target_noise_clip: float = _rng(0.5, 0.0, 10.0)
+    """Clip of the smoothing noise."""
+    n_critics: int = _rng(2, 1, 2)
+    """2 for TD3's clipped double Q, 1 for DDPG."""
+    learning_starts: int = _rng(5000, 0, 10**9)
+    """Uniform-random steps before learning starts."""
+
+
+@dataclass(frozen=True)
+class Config(_Validated):
+    """The whole configuration; every section has the paper's defaults."""
+
+    area: AreaConfig = field(default_factory=AreaConfig)
+    city: CityConfig = field(default_factory=CityConfig)
+    uav: UavConfig = field(default_factory=UavConfig)
+    slot: SlotConfig = field(default_factory=SlotConfig)
+    radio: RadioConfig = field(default_factory=RadioConfig)
+    mission: MissionConfig = field(default_factory=MissionConfig)
+    scheduler: SchedulerConfig = field(default_factory=SchedulerConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    td3: TD3Config = field(default_factory=TD3Config)
+
+    def _check(self) -> None:
+        x, y, z = self.uav.start_m
+        if not (0 <= x <= self.area.size_x_m and 0 <= y <= self.area.size_y_m):
+            raise ConfigError(f"uav.start_m = {self.uav.start_m} lies outside the area")
+        if self.uav.z_max_m > self.area.height_m:
+            raise ConfigError(
+                f"uav.z_max_m = {self.uav.z_max_m} exceeds area.height_m = {self.area.height_m}"
+            )
+
+    def override(self, changes: Mapping[str, Any]) -> Config:
+        """Return a copy with dotted keys replaced, e.g. ``{"uav.v_max_mps": 30}``."""
+        tree = to_dict(self)
+        for dotted, value in changes.items():
+            node = tree
+            *parents, leaf = dotted.split(".")
+            for part in parents:
+                if part not in node or not isinstance(node[part], dict):
+                    raise ConfigError(f"unknown config section {dotted!r}")
+                node = node[part]
+            if leaf not in node:
+                raise ConfigError(f"unknown config key {dotted!r}; known: {sorted(node)}")
+            node[leaf] = value
+        return from_dict(tree)
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """Nested plain dict of a config (tuples kept as lists for TOML/JSON)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(value):
+            out[f.name] = to_dict(value)
+        elif isinstance(value, tuple):
+            out[f.name] = list(value)
+        else:
+            out[f.name] = value
+    return out
+
+
+def _build(cls: type, data: Mapping[str, Any], where: str) -> Any:
+    """Construct dataclass ``cls`` from ``data``, refusing unknown keys."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"config section {where or 'root'} must be a table, got {data!r}")
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key(s) {unknown} in section {where or 'root'}; known: {sorted(known)}"
+        )
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        default = known[name].default_factory  # type: ignore[misc]
+        if default is not dataclasses.MISSING and dataclasses.is_dataclass(default):
+            kwargs[name] = _build(default, value, f"{where}.{name}".lstrip("."))
+        elif isinstance(value, list):
+            kwargs[name] = tuple(value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def from_dict(data: Mapping[str, Any]) -> Config:
+    """Build a validated Config from a nested mapping; missing keys take defaults."""
+    return _build(Config, data, "")
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Load a TOML file (or defaults when path is None), then apply dotted overrides."""
+    cfg = Config()
+    if path is not None:
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib  # type: ignore[no-redef]
+        text = Path(path).read_text(encoding="utf-8")
+        cfg = from_dict(tomllib.loads(text))
+    return cfg.override(overrides) if overrides else cfg

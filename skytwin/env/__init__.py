@@ -1,0 +1,1 @@
+"""skytwin.env."""
