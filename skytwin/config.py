@@ -385,7 +385,9 @@ def from_dict(data: Mapping[str, Any]) -> Config:
     return _build(Config, data, "")
 
 
-def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
+def load_config(
+    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> Config:
     """Load a TOML file (or defaults when path is None), then apply dotted overrides."""
     cfg = Config()
     if path is not None:

@@ -43,7 +43,7 @@ def test_configs_are_frozen():
 
 def test_toml_round_trip_and_override(tmp_path):
     path = tmp_path / "c.toml"
-    path.write_text('[mission]\nn_users = 12\n[uav]\nstart_m = [20.0, 20.0, 30.0]\n')
+    path.write_text("[mission]\nn_users = 12\n[uav]\nstart_m = [20.0, 20.0, 30.0]\n")
     cfg = load_config(path, {"reward.w1": 50.0})
     assert cfg.mission.n_users == 12 and cfg.uav.start_m == (20.0, 20.0, 30.0)
     assert cfg.reward.w1 == 50.0 and cfg.mission.data_mbit == 10
