@@ -1,0 +1,197 @@
+"""Mission pictures: 2-D and 3-D trajectories, the twin map against the truth, a GIF.
+
+Every function takes plain arrays (no env, no agent), so a recorded mission can be
+drawn again later. matplotlib is imported only here and in other plotting modules.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+
+@dataclass(frozen=True)
+class MissionRecord:
+    """What a flown mission leaves behind, enough to draw every picture.
+
+    Attributes:
+        box_min_m: (B, 3) true building lower corners [m].
+        box_max_m: (B, 3) true building upper corners [m].
+        users_m: (K, 3) GU positions [m].
+        schedule: (K,) GU indices in service order.
+        served: (K,) bool, GU served by the end.
+        trail_m: (N, 3) UAV positions, start first [m].
+        true_height_m: (m, n) true height map [m].
+        known: (m, n) bool, cells the twin revealed.
+        known_height_m: (m, n) revealed heights [m].
+        size_m: (x, y, z) extent of the area [m].
+        completed_slot: slot at which the mission completed, or -1.
+        known_frames: optional (F, m, n) bool twin masks over time, for the GIF.
+    """
+
+    box_min_m: np.ndarray
+    box_max_m: np.ndarray
+    users_m: np.ndarray
+    schedule: np.ndarray
+    served: np.ndarray
+    trail_m: np.ndarray
+    true_height_m: np.ndarray
+    known: np.ndarray
+    known_height_m: np.ndarray
+    size_m: tuple[float, float, float]
+    completed_slot: int = -1
+    known_frames: np.ndarray | None = None
+
+
+def _draw_city_2d(ax, rec: MissionRecord) -> None:
+    for lo, hi in zip(rec.box_min_m, rec.box_max_m, strict=True):
+        ax.add_patch(Rectangle(lo[:2], *(hi[:2] - lo[:2]), color="0.55", alpha=0.6, lw=0, zorder=1))
+        ax.text(*((lo[:2] + hi[:2]) / 2), f"{hi[2]:.0f}", ha="center", va="center", fontsize=6)
+
+
+def _draw_users_2d(ax, rec: MissionRecord) -> None:
+    rank = {int(k): i + 1 for i, k in enumerate(rec.schedule)}
+    for k, (x, y, _) in enumerate(rec.users_m):
+        color = "red" if rec.served[k] else "black"
+        ax.plot(x, y, marker="^", color=color, ms=7, zorder=3, ls="none")
+        ax.annotate(
+            str(rank[k]),
+            (x, y),
+            xytext=(0, 6),
+            textcoords="offset points",
+            ha="center",
+            fontsize=8,
+            zorder=4,
+        )
+
+
+def plot_trajectory_2d(rec: MissionRecord, path: str | Path, title: str = "") -> Path:
+    """Top view: buildings (height labels), GUs numbered by schedule, path, completion."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _draw_city_2d(ax, rec)
+    _draw_users_2d(ax, rec)
+    trail = np.asarray(rec.trail_m)
+    ax.plot(trail[:, 0], trail[:, 1], color="tab:blue", lw=1.5, zorder=2, label="UAV path")
+    ax.plot(*trail[0, :2], "s", color="tab:blue", ms=6, label="start")
+    if rec.completed_slot >= 0:
+        ax.plot(*trail[-1, :2], "o", mfc="none", mec="green", ms=14, mew=2, label="completion")
+    ax.set(xlim=(0, rec.size_m[0]), ylim=(0, rec.size_m[1]), xlabel="x [m]", ylabel="y [m]")
+    ax.set_aspect("equal")
+    ax.set_title(title or "UAV trajectory (2-D)")
+    ax.legend(loc="upper right", fontsize=7)
+    return _save(fig, path)
+
+
+def _box_faces(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    x0, y0, z0 = lo
+    x1, y1, z1 = hi
+    c = np.array(
+        [
+            [x0, y0, z0],
+            [x1, y0, z0],
+            [x1, y1, z0],
+            [x0, y1, z0],
+            [x0, y0, z1],
+            [x1, y0, z1],
+            [x1, y1, z1],
+            [x0, y1, z1],
+        ]
+    )
+    idx = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 3, 7, 4]]
+    return [c[i] for i in idx]
+
+
+def plot_trajectory_3d(rec: MissionRecord, path: str | Path, title: str = "") -> Path:
+    """3-D view: building boxes, GUs, the flown path and the completion point."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    for lo, hi in zip(rec.box_min_m, rec.box_max_m, strict=True):
+        ax.add_collection3d(
+            Poly3DCollection(_box_faces(lo, hi), facecolor="0.6", edgecolor="0.3", alpha=0.25)
+        )
+    users = np.asarray(rec.users_m)
+    ax.scatter(users[:, 0], users[:, 1], users[:, 2], marker="^", c="red", s=30)
+    trail = np.asarray(rec.trail_m)
+    ax.plot(trail[:, 0], trail[:, 1], trail[:, 2], color="tab:blue", lw=1.5)
+    if rec.completed_slot >= 0:
+        ax.scatter(*trail[-1], s=80, facecolors="none", edgecolors="green", linewidths=2)
+    ax.set(xlim=(0, rec.size_m[0]), ylim=(0, rec.size_m[1]), zlim=(0, rec.size_m[2]))
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
+    ax.set_title(title or "UAV trajectory (3-D)")
+    return _save(fig, path)
+
+
+def _height_image(ax, heights: np.ndarray, size_m, title: str, vmax: float):
+    extent = (0, size_m[0], 0, size_m[1])
+    im = ax.imshow(heights.T, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=vmax)
+    ax.set_title(title, fontsize=9)
+    return im
+
+
+def plot_twin_map(rec: MissionRecord, path: str | Path) -> Path:
+    """Side by side: true heights, what the twin learned, and the unexplored cells."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    vmax = rec.size_m[2]
+    _height_image(axes[0], rec.true_height_m, rec.size_m, "true city (height, m)", vmax)
+    learned = np.where(rec.known, rec.known_height_m, np.nan)
+    im = _height_image(axes[1], learned, rec.size_m, "", vmax)
+    share = rec.known.mean() * 100
+    found = _found_share(rec) * 100
+    axes[1].set_title(
+        f"twin map: {share:.0f}% of cells seen, {found:.0f}% of building cells", fontsize=9
+    )
+    trail = np.asarray(rec.trail_m)
+    for ax in axes:
+        ax.plot(trail[:, 0], trail[:, 1], color="white", lw=0.8)
+        ax.set(xlabel="x [m]", ylabel="y [m]")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="height [m]")
+    return _save(fig, path)
+
+
+def _found_share(rec: MissionRecord) -> float:
+    building = rec.true_height_m > 0
+    return float((rec.known & building).sum() / max(building.sum(), 1))
+
+
+def animate_mission(rec: MissionRecord, path: str | Path, every: int = 2, fps: int = 10) -> Path:
+    """GIF of the flight with the twin map filling in (needs ``rec.known_frames``)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    if rec.known_frames is None:
+        raise ValueError("animate_mission needs a MissionRecord with known_frames")
+    frames = list(range(0, len(rec.known_frames), every)) + [len(rec.known_frames) - 1]
+    fig, ax = plt.subplots(figsize=(5, 5))
+    truth = rec.true_height_m
+    image = _height_image(ax, np.full_like(truth, np.nan), rec.size_m, "", rec.size_m[2])
+    (line,) = ax.plot([], [], color="white", lw=1)
+    _draw_users_2d(ax, rec)
+
+    def update(i: int):
+        image.set_data(np.where(rec.known_frames[i], truth, np.nan).T)
+        line.set_data(rec.trail_m[: i + 1, 0], rec.trail_m[: i + 1, 1])
+        ax.set_title(f"slot {i}: twin map filling in", fontsize=9)
+        return image, line
+
+    anim = FuncAnimation(fig, update, frames=frames, blit=False)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
