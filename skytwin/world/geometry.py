@@ -39,7 +39,7 @@ def segments_hit_boxes(
     rel_hi = hi[None, :, :] - p0[:, None, :]
     dd = d[:, None, :]
     parallel = dd == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t1, t2 = rel_lo / dd, rel_hi / dd
     inside = (rel_lo <= 0.0) & (rel_hi >= 0.0)  # start inside the slab (parallel axes)
     t_near = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
