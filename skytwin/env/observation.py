@@ -1,0 +1,222 @@
+"""The state s^t = [S1, S2] (DESIGN.md section 3, the paper's section IV-B).
+
+Both channels are float32 (m, n) maps over the state grid (cells indexed ``[ix, iy]``,
+cell centres at ``((ix + 0.5) * cell_x_m, (iy + 0.5) * cell_y_m)``), scaled, then
+clipped, into [-1, 1]:
+
+- S1 = clip(APF + disk_com, -1, 1). The APF sums, over the *unserved* GUs,
+  ``mu_k * (d - J_dp)`` for cells whose centre lies within horizontal distance
+  ``d <= J_dp`` of GU k (else 0), divided by ``K * J_dp``; ``mu_k = K`` for the first GU
+  in the schedule, ``K - 1`` for the next, and so on. ``disk_com`` has the value
+  ``z / z_max`` on cells whose centre lies within the communication footprint (radius
+  ``z * tan(beta_com)``) around the UAV, 0 elsewhere.
+- S2 = known building heights / area height on cells with a height > 0; elsewhere the
+  sensing-footprint disk (radius ``z * tan(beta_sen)``, value ``z / z_max``). Buildings
+  are drawn over the disk, so no obstacle is hidden.
+
+Choice where DESIGN.md is silent: the paper draws the UAV circle with the value
+``z``; we scale it by ``z_max`` so that it lies in [0, 1] like the other entries.
+
+Speed: each GU's APF patch is computed once per episode (:meth:`ObservationBuilder.reset`),
+the APF base is rebuilt only when the set of served GUs changes, and the disks are
+written into a small window around the UAV.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from skytwin.config import Config
+
+_Window = tuple[slice, slice]
+
+
+class CellGrid:
+    """Cell centres of the state grid and fast windows around a point.
+
+    Attributes:
+        xs: (m,) cell-centre x [m]; ys: (n,) cell-centre y [m].
+        cell_x_m, cell_y_m: cell sizes [m].
+    """
+
+    def __init__(self, cfg: Config) -> None:
+        a = cfg.area
+        self.cell_x_m, self.cell_y_m = a.cell_x_m, a.cell_y_m
+        self.xs = (np.arange(a.grid_m) + 0.5) * a.cell_x_m
+        self.ys = (np.arange(a.grid_n) + 0.5) * a.cell_y_m
+        self.m, self.n = a.grid_m, a.grid_n
+
+    def window(self, x_m: float, y_m: float, r_m: float) -> _Window:
+        """Slices covering every cell whose centre may lie within r_m of (x_m, y_m).
+
+        A superset by up to one cell on each side; the exact test is the caller's.
+        """
+        return _span(x_m, r_m, self.cell_x_m, self.m), _span(y_m, r_m, self.cell_y_m, self.n)
+
+    def squared_distances_m2(self, win: _Window, x_m: float, y_m: float) -> np.ndarray:
+        """(w_x, w_y) squared horizontal distances [m^2] from (x_m, y_m) to the window's cells."""
+        dx = self.xs[win[0]] - x_m
+        dy = self.ys[win[1]] - y_m
+        return np.add.outer(dx * dx, dy * dy)
+
+    def distances_m(self, centre_m: np.ndarray, r_m: float) -> tuple[_Window, np.ndarray]:
+        """Window around ``centre_m`` and the (w_x, w_y) horizontal distances [m] to its cells."""
+        x, y = float(centre_m[0]), float(centre_m[1])
+        win = self.window(x, y, r_m)
+        return win, np.sqrt(self.squared_distances_m2(win, x, y))
+
+    def disk(self, centre_m: np.ndarray, r_m: float) -> tuple[_Window, np.ndarray]:
+        """Window and (w_x, w_y) bool mask of the cells whose centre is within ``r_m``."""
+        x, y = float(centre_m[0]), float(centre_m[1])
+        win = self.window(x, y, r_m)
+        return win, self.squared_distances_m2(win, x, y) <= r_m * r_m
+
+
+def _span(c_m: float, r_m: float, cell_m: float, cells: int) -> slice:
+    """Index range (one cell of slack each side) of centres (i + 0.5) cell in [c - r, c + r]."""
+    lo = math.floor((c_m - r_m) / cell_m - 0.5)
+    hi = math.floor((c_m + r_m) / cell_m - 0.5) + 2
+    return slice(min(max(lo, 0), cells), min(max(hi, 0), cells))
+
+
+def cell_centres_m(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Cell-centre coordinates of the state grid: ((m,) x [m], (n,) y [m])."""
+    grid = CellGrid(cfg)
+    return grid.xs, grid.ys
+
+
+def apf_weights(schedule: np.ndarray) -> np.ndarray:
+    """Attractive strengths mu_k: (K,) float, K for schedule[0], K-1 for schedule[1], ...
+
+    Args:
+        schedule: (K,) permutation of range(K), the visiting order.
+    """
+    order = np.asarray(schedule, dtype=int)
+    k = len(order)
+    mu = np.empty(k, dtype=float)
+    mu[order] = np.arange(k, 0, -1, dtype=float)
+    return mu
+
+
+def disk_full(cfg: Config, centre_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(m, n) bool: cells whose centre lies within ``radius_m`` of ``centre_m``."""
+    grid = CellGrid(cfg)
+    out = np.zeros((grid.m, grid.n), dtype=bool)
+    win, mask = grid.disk(centre_m, radius_m)
+    out[win] = mask
+    return out
+
+
+def apf_patches(
+    cfg: Config, users_m: np.ndarray, schedule: np.ndarray
+) -> list[tuple[_Window, np.ndarray]]:
+    """Each GU's scaled APF patch: K pairs (window, (w_x, w_y) float values <= 0).
+
+    Value ``mu_k * (d - J_dp) / (K * J_dp)`` where the cell centre is within ``J_dp``
+    of GU k horizontally, else 0.
+    """
+    grid = CellGrid(cfg)
+    j_dp = cfg.reward.apf_range_m
+    users = np.asarray(users_m, dtype=float).reshape(-1, 3)
+    mu = apf_weights(schedule)
+    scale = 1.0 / (len(users) * j_dp)
+    patches = []
+    for k, pos in enumerate(users):
+        win, d = grid.distances_m(pos, j_dp)
+        values = np.where(d <= j_dp, mu[k] * (d - j_dp) * scale, 0.0)
+        patches.append((win, values))
+    return patches
+
+
+def apf_map(cfg: Config, patches: list, served: np.ndarray) -> np.ndarray:
+    """(m, n) float64 unclipped APF summed over the unserved GUs' patches."""
+    base = np.zeros((cfg.area.grid_m, cfg.area.grid_n))
+    for k, (win, values) in enumerate(patches):
+        if not served[k]:
+            base[win] += values
+    return base
+
+
+class ObservationBuilder:
+    """Fast renderer of s^t for one episode (see the module docstring).
+
+    Example:
+        >>> builder = ObservationBuilder(cfg)
+        >>> builder.reset(scene.users_m, schedule)
+        >>> obs = builder.build(position_m, served, height_m)  # (2, m, n) float32
+    """
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.shape = (cfg.area.grid_m, cfg.area.grid_n)
+        self.grid = CellGrid(cfg)
+        self.tan_com = math.tan(cfg.radio.beta_com_rad)
+        self.tan_sen = math.tan(cfg.radio.beta_sen_rad)
+        self.inv_height = np.float32(1.0 / cfg.area.height_m)
+        self.inv_z_max = 1.0 / cfg.uav.z_max_m
+        self._patches: list = []
+        self._served_key = b""
+        self._base = np.zeros(self.shape)
+        self._base_clipped = np.zeros(self.shape, dtype=np.float32)
+        self._clip_s2 = True
+
+    def reset(self, users_m: np.ndarray, schedule: np.ndarray, tallest_m: float = math.inf) -> None:
+        """Precompute the GUs' APF patches for a new episode; every GU unserved.
+
+        Args:
+            users_m: (K, 3) GU positions [m].
+            schedule: (K,) visiting order.
+            tallest_m: an upper bound on any height ``build`` will see [m]; when it is at
+                most the area height, S2 skips its (then idle) clipping.
+        """
+        self._patches = apf_patches(self.cfg, users_m, schedule)
+        self._set_served(np.zeros(len(self._patches), dtype=bool))
+        self._clip_s2 = not tallest_m <= self.cfg.area.height_m
+
+    def _set_served(self, served: np.ndarray) -> None:
+        served = np.array(served, dtype=bool)
+        self._served_key = served.tobytes()
+        self._base = apf_map(self.cfg, self._patches, served)
+        self._base_clipped = np.clip(self._base, -1.0, 1.0).astype(np.float32)
+
+    def build(self, position_m: np.ndarray, served: np.ndarray, height_m: np.ndarray) -> np.ndarray:
+        """The state s^t.
+
+        Args:
+            position_m: (3,) UAV position [m].
+            served: (K,) bool, GUs already served.
+            height_m: (m, n) building heights the state sees [m] (0 = none or unknown).
+
+        Returns:
+            (2, m, n) float32 in [-1, 1].
+        """
+        if served.tobytes() != self._served_key:
+            self._set_served(served)
+        x, y, z = (float(v) for v in position_m)
+        r_com, r_sen = z * self.tan_com, z * self.tan_sen
+        win = self.grid.window(x, y, max(r_com, r_sen))
+        d2 = self.grid.squared_distances_m2(win, x, y)
+        value = z * self.inv_z_max
+        obs = np.empty((2, *self.shape), dtype=np.float32)
+        self._fill_s1(obs[0], win, d2 <= r_com * r_com, value)
+        self._fill_s2(obs[1], height_m, win, d2 <= r_sen * r_sen, value)
+        return obs
+
+    def _fill_s1(self, out: np.ndarray, win: _Window, disk: np.ndarray, value: float) -> None:
+        """S1 = clip(APF + value on the communication disk)."""
+        out[...] = self._base_clipped
+        sub = self._base[win] + value * disk
+        out[win] = np.minimum(np.maximum(sub, -1.0, out=sub), 1.0, out=sub)
+
+    def _fill_s2(
+        self, out: np.ndarray, height_m: np.ndarray, win: _Window, disk: np.ndarray, value: float
+    ) -> None:
+        """S2 = heights / area height, and value on the sensing disk where no building."""
+        out[...] = height_m
+        out *= self.inv_height
+        if self._clip_s2:
+            np.minimum(out, 1.0, out=out)  # heights are never negative
+        sub = out[win]
+        sub[disk & (height_m[win] <= 0.0)] = value
