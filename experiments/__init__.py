@@ -1,0 +1,1 @@
+"""One module per figure of the paper's section V: ``run(cfg, out)`` and ``plot(results, out)``."""

@@ -1,0 +1,375 @@
+"""Shared pieces of the figure scripts: budgets, parallel backends, sweeps, statistics.
+
+Every sweep figure flies the paper's four learned methods and the two planners on
+held-out scenarios (scenario ``i`` is ``scene_from_seed(cfg, 10**6 + i)``, the same
+cities for every method, see :mod:`skytwin.evaluate`) with the missions of a sweep
+spread over a backend:
+
+- ``local``: a process pool over the machine's cores (``workers``, default all), or in
+  this process when ``workers == 1``;
+- ``ray``: the same tasks as Ray tasks, on the cluster at ``address`` or on a local Ray
+  instance started for the run (the optional extra: ``pip install 'skytwin[ray]'``).
+
+Statistics: a point is the mean over the scenarios with a 95% confidence interval
+from Student's t (``t_{0.975, n-1} s / sqrt(n)``). Mission time is given two ways
+(our choice; the paper does not say how it treats failures): over completed missions
+only, and *capped*, where a failed mission (not every GU served, or a crash) counts
+as the episode limit ``T delta_s`` (600 s), so that every point averages all scenarios.
+The plots draw the capped mean; the CSV carries both and the number of failures.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from experiments.backends import BACKENDS, run_tasks
+from skytwin.config import Config, from_dict, to_dict
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+FIGURES_DIR = REPO_ROOT / "results" / "figures"
+TRAIN_DIR = REPO_ROOT / "results" / "train"
+LEARNED_METHODS = ("dt-td3", "td3", "dt-ddpg", "ddpg")
+PLANNERS = ("planner-oracle", "planner-twin")
+SWEEP_METHODS = LEARNED_METHODS + PLANNERS
+STYLE = {
+    "dt-td3": ("tab:red", "-", "o", "DT-assisted SATD3TD (dt-td3)"),
+    "td3": ("tab:blue", "-", "s", "SATD3TD without DT (td3)"),
+    "dt-ddpg": ("tab:orange", "--", "^", "DT-assisted SADDPG (dt-ddpg)"),
+    "ddpg": ("tab:green", "--", "v", "SADDPG without DT (ddpg)"),
+    "planner-oracle": ("0.2", ":", "*", "planner-oracle (knows the city)"),
+    "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
+}
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much each figure computes, and where.
+
+    Attributes:
+        scenarios: held-out scenarios per sweep point (the issue asks for >= 50).
+        points: sweep points per sweep figure, spread evenly over the paper's range
+            (None: every point of the figure's grid).
+        methods: methods the sweeps fly.
+        backend: ``local`` or ``ray``.
+        workers: processes (local) or CPUs of a local Ray instance; None: all cores.
+        address: Ray cluster address (None: start a local instance).
+        chunk: scenarios per task (a task loads its policy once).
+        policies: policy file per learned method (default ``models/<name>.pt``).
+        train_dir: folder of the per-episode training logs ``<method>.csv``.
+        showcase: the method flown for the state and trajectory figures.
+    """
+
+    scenarios: int = 50
+    points: int | None = None
+    methods: tuple[str, ...] = SWEEP_METHODS
+    backend: str = "local"
+    workers: int | None = None
+    address: str | None = None
+    chunk: int = 10
+    policies: dict[str, str] = field(default_factory=dict)
+    train_dir: Path = TRAIN_DIR
+    showcase: str = "dt-td3"
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend = {self.backend!r}; allowed: {', '.join(BACKENDS)}")
+        if self.scenarios < 1 or self.chunk < 1:
+            raise ValueError(f"scenarios = {self.scenarios}, chunk = {self.chunk}: both >= 1")
+        if self.points is not None and self.points < 1:
+            raise ValueError(f"points = {self.points}; allowed: None or >= 1")
+
+    def policy(self, method: str) -> str | None:
+        """The policy file of ``method`` (None: the method's default)."""
+        path = self.policies.get(method)
+        return str(path) if path else None
+
+
+def with_budget(budget: Budget | None, **changes: Any) -> Budget:
+    """``budget`` (default: the full one) with fields replaced."""
+    return replace(budget or Budget(), **changes)
+
+
+# ---------------------------------------------------------------- statistics
+
+
+def mean_ci(values: Iterable[float], confidence: float = 0.95) -> tuple[float, float, int]:
+    """Mean, half-width of its Student-t confidence interval, and the count.
+
+    Non-finite values and None are left out. Fewer than two values give a nan
+    half-width (no interval); none give (nan, nan, 0).
+    """
+    from scipy import stats
+
+    x = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan, 0
+    if x.size == 1:
+        return float(x[0]), math.nan, 1
+    sem = x.std(ddof=1) / math.sqrt(x.size)
+    half = float(stats.t.ppf(0.5 + confidence / 2, x.size - 1) * sem)
+    return float(x.mean()), half, int(x.size)
+
+
+def rolling(values: Sequence[float], window: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Trailing moving mean and standard deviation over ``window`` episodes.
+
+    The first ``window - 1`` entries use the episodes seen so far (no padding), so
+    the curve starts at the first episode. This is the paper's "uniformly smoothed"
+    curve and the std behind its band of half a standard deviation.
+
+    Args:
+        values: (N,) per-episode values.
+        window: sliding window length [episodes], >= 1.
+
+    Returns:
+        (N,) means and (N,) population standard deviations.
+    """
+    if window < 1:
+        raise ValueError(f"window = {window}; allowed >= 1")
+    x = np.asarray(values, dtype=float)
+    c1 = np.concatenate([[0.0], np.cumsum(x)])
+    c2 = np.concatenate([[0.0], np.cumsum(x * x)])
+    hi = np.arange(1, x.size + 1)
+    lo = np.maximum(hi - window, 0)
+    n = hi - lo
+    mean = (c1[hi] - c1[lo]) / n
+    var = np.maximum((c2[hi] - c2[lo]) / n - mean**2, 0.0)
+    return mean, np.sqrt(var)
+
+
+# ---------------------------------------------------------------- sweeps
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """A chunk of held-out scenarios for one method at one sweep point (picklable)."""
+
+    method: str
+    value: float
+    config: dict
+    indices: tuple[int, ...]
+    policy: str | None
+
+
+def grid_points(values: Sequence[float], points: int | None) -> list[float]:
+    """``points`` values of ``values`` spread evenly, both ends kept (None: all)."""
+    values = list(values)
+    if points is None or points >= len(values):
+        return values
+    if points == 1:
+        return [values[len(values) // 2]]
+    picks = np.round(np.linspace(0, len(values) - 1, points)).astype(int)
+    return [values[i] for i in sorted(set(picks))]
+
+
+def point_config(cfg: Config, knob: str, value: float) -> Config:
+    """``cfg`` with the sweep knob set: ``data_mbit``, ``users`` or ``obstacle_ratio``."""
+    from skytwin.evaluate import scenario_config
+
+    if knob == "users":
+        return scenario_config(cfg, users=int(value))
+    if knob == "data_mbit":
+        return scenario_config(cfg, data_mbit=float(value))
+    if knob == "obstacle_ratio":
+        return scenario_config(cfg, obstacle_ratio=float(value))
+    raise ValueError(f"sweep knob = {knob!r}; allowed: users, data_mbit, obstacle_ratio")
+
+
+def sweep_tasks(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -> list:
+    """Every (method, point, chunk of scenarios) task of a sweep."""
+    chunks = [
+        tuple(range(lo, min(lo + budget.chunk, budget.scenarios)))
+        for lo in range(0, budget.scenarios, budget.chunk)
+    ]
+    tasks = []
+    for value in values:
+        tree = to_dict(point_config(cfg, knob, value))
+        for method in budget.methods:
+            pol = budget.policy(method)
+            tasks += [SweepTask(method, value, tree, idx, pol) for idx in chunks]
+    return tasks
+
+
+def fly_chunk(task: SweepTask) -> list[dict]:
+    """Fly one task's scenarios with :func:`skytwin.evaluate.evaluate` in this process.
+
+    A scenario that raises (say, a city that cannot be generated) gives a row with
+    ``error`` set and ``completed`` False instead of failing the whole sweep.
+    """
+    from skytwin.evaluate import evaluate
+
+    cfg = from_dict(task.config)
+    try:
+        return evaluate(task.method, cfg, task.indices, task.policy, workers=1)["scenarios"]
+    except Exception as exc:  # noqa: BLE001 - isolate the failing scenario below
+        if len(task.indices) == 1:
+            return [_error_row(task.indices[0], exc)]
+    return [r for i in task.indices for r in fly_chunk(replace(task, indices=(i,)))]
+
+
+def _error_row(index: int, exc: Exception) -> dict:
+    from skytwin.evaluate import HELDOUT_SEED_BASE
+
+    return {
+        "scenario": index,
+        "seed": HELDOUT_SEED_BASE + index,
+        "error": f"{type(exc).__name__}: {exc}",
+        "completed": False,
+        "mission_time_s": None,
+        "crashes": 0,
+    }
+
+
+def run_sweep(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -> list[dict]:
+    """Fly every method at every point; one summary row per (point, method)."""
+    tasks = sweep_tasks(cfg, knob, values, budget)
+    outputs = run_tasks(fly_chunk, tasks, budget.backend, budget.workers, budget.address)
+    grouped: dict[tuple[float, str], list[dict]] = {}
+    for task, rows in zip(tasks, outputs, strict=True):
+        grouped.setdefault((task.value, task.method), []).extend(rows)
+    limit_s = cfg.slot.max_slots * cfg.slot.slot_s
+    return [summarize(knob, v, m, rows, limit_s) for (v, m), rows in grouped.items()]
+
+
+def summarize(knob: str, value: float, method: str, rows: list[dict], limit_s: float) -> dict:
+    """One CSV row: counts, mission time (completed and capped) with 95% CIs, safety."""
+    from skytwin.evaluate import aggregate
+
+    ok = [r for r in rows if "error" not in r]
+    agg = aggregate(ok) if ok else {}
+    done = [r["mission_time_s"] for r in ok if r["completed"]]
+    capped = [r["mission_time_s"] if r["completed"] else limit_s for r in rows]
+    t_mean, t_ci, _ = mean_ci(done)
+    c_mean, c_ci, _ = mean_ci(capped)
+    return {
+        knob: value,
+        "method": method,
+        "missions": len(rows),
+        "completed": len(done),
+        "failed": len(rows) - len(done),
+        "crashed_missions": sum(1 for r in ok if r["crashes"] > 0),
+        "errors": len(rows) - len(ok),
+        "completion_rate": len(done) / len(rows),
+        "mission_time_s_mean": t_mean,
+        "mission_time_s_ci95": t_ci,
+        "mission_time_capped_s_mean": c_mean,
+        "mission_time_capped_s_ci95": c_ci,
+        "served_mean": agg.get("served_mean"),
+        "averted_mean": agg.get("averted_mean"),
+        "crashes_total": agg.get("crashes_total", 0),
+        "path_length_m_mean": agg.get("path_length_m_mean"),
+    }
+
+
+# ---------------------------------------------------------------- files
+
+
+def out_dir(out: str | Path | None) -> Path:
+    """The output folder (default ``results/figures``), created."""
+    path = Path(out) if out is not None else FIGURES_DIR
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_csv(rows: Sequence[dict], path: Path) -> Path:
+    """Rows of dicts to CSV (columns: union of keys, in first-seen order)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, columns)
+        writer.writeheader()
+        writer.writerows([{k: _cell(row.get(k)) for k in columns} for row in rows])
+    return path
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return ""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return "" if value is None else value
+
+
+def read_csv(path: str | Path) -> list[dict[str, str]]:
+    """A CSV file as a list of row dicts (strings)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def number(text: str | None) -> float:
+    """A CSV cell as float; empty, None or 'nan' give nan; True/False give 1/0."""
+    if text in (None, "", "None", "nan"):
+        return math.nan
+    if text in ("True", "False"):
+        return float(text == "True")
+    return float(text)
+
+
+# ---------------------------------------------------------------- training logs
+
+
+def load_training_logs(train_dir: str | Path, methods: Sequence[str]) -> dict[str, dict]:
+    """Per-episode training logs ``<train_dir>/<method>.csv`` as numeric columns.
+
+    Each log gets an ``episode`` column (1-based; the log's own if it has one) and
+    ``episode_return`` (also read from a column named ``return``). Methods without a
+    log are left out.
+
+    Returns:
+        method -> {column: (N,) float array}.
+    """
+    logs: dict[str, dict] = {}
+    for method in methods:
+        path = Path(train_dir) / f"{method}.csv"
+        if not path.exists():
+            continue
+        rows = read_csv(path)
+        cols = {k: np.array([number(r.get(k)) for r in rows]) for k in (rows[0] if rows else {})}
+        if "episode_return" not in cols and "return" in cols:
+            cols["episode_return"] = cols["return"]
+        if "episode" not in cols:
+            cols["episode"] = np.arange(1, len(rows) + 1, dtype=float)
+        logs[method] = cols
+    return logs
+
+
+def curve_rows(logs: dict[str, dict], keys: Sequence[str], window: int) -> list[dict]:
+    """Long-form CSV rows: method, episode, each raw value, its smoothed mean and band."""
+    rows = []
+    for method, cols in logs.items():
+        smooth = {k: rolling(cols[k], window) for k in keys if k in cols}
+        for i, episode in enumerate(cols["episode"]):
+            row: dict[str, Any] = {"method": method, "episode": int(episode)}
+            for k, (mean, std) in smooth.items():
+                row.update({k: cols[k][i], f"{k}_smooth": mean[i], f"{k}_halfstd": std[i] / 2})
+            rows.append(row)
+    return rows
+
+
+def episodes_to_reach(values: np.ndarray, threshold: float, window: int) -> int | None:
+    """First 1-based episode at which the trailing mean reaches ``threshold`` (None: never)."""
+    mean, _ = rolling(values, window)
+    hits = np.flatnonzero(mean >= threshold)
+    return int(hits[0]) + 1 if hits.size else None
+
+
+# ---------------------------------------------------------------- one mission
+
+
+def showcase_flyer(cfg: Config, budget: Budget) -> tuple[Any, Any, Config]:
+    """(env, policy, cfg) of ``budget.showcase``, with the method's config overrides."""
+    from skytwin.methods import get_method, load_policy, make_env
+
+    method = get_method(budget.showcase)
+    cfg = method.config(cfg)
+    return make_env(method, cfg), load_policy(method, cfg, budget.policy(method.name)), cfg

@@ -1,0 +1,86 @@
+"""Paper Fig. "reward convergence": episode reward over training for the four methods.
+
+Reads the shipped per-episode training logs ``results/train/<method>.csv`` (or those of
+``budget.train_dir``). As the paper draws it: each curve is the trailing mean over a
+sliding window of 20 episodes, the band half the standard deviation over the same
+window.
+
+Writes ``fig_convergence.png``, ``fig_convergence.csv`` (per method and episode: the raw
+return, the smoothed mean and the half std) and ``fig_convergence_summary.csv`` (per
+method: episodes, the mean return of the last 50 episodes, and the first episode at
+which the smoothed return reaches a common threshold: 80% of the way from the lowest
+early mean to the highest final mean over all methods; our choice, the paper gives no
+number).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from experiments.common import (
+    LEARNED_METHODS,
+    Budget,
+    curve_rows,
+    episodes_to_reach,
+    load_training_logs,
+    out_dir,
+    rolling,
+    write_csv,
+)
+from skytwin.config import Config
+
+NAME = "fig_convergence"
+WINDOW = 20
+TAIL = 50
+
+
+def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
+    """Load the training logs and write the curve and summary CSVs.
+
+    Raises:
+        FileNotFoundError: none of the four methods has a training log.
+    """
+    budget = budget or Budget()
+    logs = load_training_logs(budget.train_dir, LEARNED_METHODS)
+    if not logs:
+        raise FileNotFoundError(f"no training log <method>.csv in {budget.train_dir}")
+    out = out_dir(out)
+    write_csv(curve_rows(logs, ["episode_return"], WINDOW), out / f"{NAME}.csv")
+    summary = convergence_summary(logs, "episode_return")
+    write_csv(summary, out / f"{NAME}_summary.csv")
+    return {"logs": logs, "summary": summary, "window": WINDOW}
+
+
+def convergence_summary(logs: dict[str, dict], key: str) -> list[dict]:
+    """Per method: episodes, final mean and std of ``key``, episodes to the threshold."""
+    means = {m: rolling(c[key], WINDOW)[0] for m, c in logs.items()}
+    early = min(float(m[min(WINDOW, m.size) - 1]) for m in means.values())
+    final = max(float(np.mean(c[key][-TAIL:])) for c in logs.values())
+    threshold = early + 0.8 * (final - early)
+    rows = []
+    for method, cols in logs.items():
+        tail = cols[key][-TAIL:]
+        rows.append(
+            {
+                "method": method,
+                "episodes": int(cols[key].size),
+                f"final_{key}_mean": float(np.mean(tail)),
+                f"final_{key}_std": float(np.std(tail)),
+                "threshold": threshold,
+                "episodes_to_threshold": episodes_to_reach(cols[key], threshold, WINDOW),
+            }
+        )
+    return rows
+
+
+def plot(results: dict, out: str | Path | None = None) -> Path:
+    """Draw the smoothed episode reward with its half-std band."""
+    from experiments.plotting import plot_curves, plt, save
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    plot_curves(ax, results["logs"], "episode_return", results["window"], "episode reward")
+    ax.set_title("Reward convergence (mean over 20 episodes, band = std / 2)", fontsize=10)
+    ax.legend(fontsize=7, loc="lower right")
+    return save(fig, out_dir(out) / f"{NAME}.png")

@@ -1,0 +1,103 @@
+"""Shared drawing for the figure scripts: sweep panels and training curves.
+
+matplotlib is imported here (and in the figure scripts), never in the library layers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from experiments.common import STYLE, number, rolling  # noqa: E402
+
+
+def style(method: str) -> dict:
+    """Colour, line style, marker and label of ``method`` (grey for an unknown one)."""
+    color, ls, marker, label = STYLE.get(method, ("0.5", "-", ".", method))
+    return {"color": color, "ls": ls, "marker": marker, "label": label}
+
+
+def save(fig, path: str | Path) -> Path:
+    """Save ``fig`` as PNG at ``path`` (folders created) and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _series(rows: Sequence[dict], knob: str, method: str, key: str) -> tuple:
+    picked = sorted((number(str(r[knob])), r) for r in rows if r["method"] == method)
+    x = np.array([p[0] for p in picked])
+    y = np.array([number(_text(p[1].get(key))) for p in picked])
+    ci = np.array([number(_text(p[1].get(key.replace("_mean", "_ci95")))) for p in picked])
+    return x, y, ci
+
+
+def _text(value) -> str | None:
+    return None if value is None else str(value)
+
+
+def _methods(rows: Sequence[dict]) -> list[str]:
+    seen: list[str] = []
+    for r in rows:
+        if r["method"] not in seen:
+            seen.append(r["method"])
+    return seen
+
+
+def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, title: str) -> Path:
+    """Two panels: mean mission time (failures at the limit) with 95% CI; completion rate.
+
+    Args:
+        rows: summary rows of :func:`experiments.common.run_sweep` (or read from its CSV).
+        knob: the swept column (``data_mbit``, ``users``, ``obstacle_ratio``).
+        xlabel: x-axis label.
+        path: PNG path.
+        title: figure title.
+    """
+    fig, (ax_t, ax_c) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for method in _methods(rows):
+        st = style(method)
+        x, y, ci = _series(rows, knob, method, "mission_time_capped_s_mean")
+        ax_t.errorbar(x, y, yerr=np.nan_to_num(ci), capsize=3, ms=5, **st)
+        x, rate, _ = _series(rows, knob, method, "completion_rate")
+        ax_c.plot(x, 100 * rate, ms=5, **st)
+    ax_t.set(xlabel=xlabel, ylabel="mission time [s] (failed = 600 s limit)")
+    ax_t.set_title("(a) mean mission time, 95% CI", fontsize=10)
+    ax_c.set(xlabel=xlabel, ylabel="missions completed [%]", ylim=(-3, 103))
+    ax_c.set_title("(b) completion rate (all GUs served, no crash)", fontsize=10)
+    for ax in (ax_t, ax_c):
+        ax.grid(alpha=0.3)
+    ax_c.legend(fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=11)
+    return save(fig, path)
+
+
+def plot_curves(ax, curves: dict[str, dict], key: str, window: int, ylabel: str) -> None:
+    """Training curves: trailing mean over ``window`` episodes, band of half its std.
+
+    Args:
+        ax: matplotlib axes.
+        curves: method -> {"episode": (N,), key: (N,)} arrays.
+        key: the column to draw.
+        window: sliding window [episodes] (the paper's 20).
+        ylabel: y-axis label.
+    """
+    for method, data in curves.items():
+        x = np.asarray(data["episode"], dtype=float)
+        y = np.asarray(data[key], dtype=float)
+        if y.size == 0 or not np.isfinite(y).any():
+            continue
+        mean, std = rolling(y, window)
+        st = style(method)
+        ax.plot(x, mean, color=st["color"], ls=st["ls"], lw=1.4, label=st["label"])
+        ax.fill_between(x, mean - std / 2, mean + std / 2, color=st["color"], alpha=0.2, lw=0)
+    ax.set(xlabel="training episode", ylabel=ylabel)
+    ax.grid(alpha=0.3)

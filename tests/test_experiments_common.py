@@ -1,0 +1,131 @@
+"""experiments.common / backends: statistics against closed forms, backends agree."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from experiments.backends import run_tasks
+from experiments.common import (
+    Budget,
+    episodes_to_reach,
+    grid_points,
+    load_training_logs,
+    mean_ci,
+    number,
+    read_csv,
+    rolling,
+    summarize,
+    write_csv,
+)
+
+
+def _square(x):
+    return x * x
+
+
+def test_mean_ci_matches_the_t_interval_closed_form():
+    # n = 4, mean 2.5, s = sqrt(5/3); t_{0.975, 3} = 3.182446305...
+    mean, half, n = mean_ci([1.0, 2.0, 3.0, 4.0])
+    assert (mean, n) == (2.5, 4)
+    assert half == pytest.approx(3.182446305284263 * math.sqrt(5 / 3) / 2, rel=1e-9)
+
+
+def test_mean_ci_ignores_missing_values_and_has_no_interval_for_one_value():
+    assert mean_ci([None, float("nan"), 7.0]) == (7.0, pytest.approx(math.nan, nan_ok=True), 1)
+    mean, half, n = mean_ci([])
+    assert n == 0 and math.isnan(mean) and math.isnan(half)
+
+
+def test_ci_covers_the_true_mean_about_95_percent_of_the_time():
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(400):
+        mean, half, _ = mean_ci(rng.normal(3.0, 2.0, size=10))
+        hits += abs(mean - 3.0) <= half
+    assert 0.92 <= hits / 400 <= 0.98
+
+
+def test_rolling_equals_brute_force_trailing_window():
+    x = np.random.default_rng(1).normal(size=57)
+    mean, std = rolling(x, 20)
+    for i in range(x.size):
+        w = x[max(0, i - 19) : i + 1]
+        assert mean[i] == pytest.approx(w.mean())
+        assert std[i] == pytest.approx(w.std(), abs=1e-9)
+    with pytest.raises(ValueError, match="window"):
+        rolling(x, 0)
+
+
+def test_episodes_to_reach_is_the_first_crossing():
+    x = np.r_[np.zeros(30), np.ones(30)]
+    # the trailing mean of 20 reaches 0.5 after 10 ones: episode 40
+    assert episodes_to_reach(x, 0.5, 20) == 40
+    assert episodes_to_reach(x, 2.0, 20) is None
+
+
+def test_grid_points_keeps_both_ends():
+    values = (5, 10, 15, 20, 25)
+    assert grid_points(values, None) == list(values)
+    assert grid_points(values, 3) == [5, 15, 25]
+    assert grid_points(values, 2) == [5, 25]
+    assert grid_points(values, 9) == list(values)
+
+
+def test_budget_rejects_bad_values():
+    with pytest.raises(ValueError, match="backend"):
+        Budget(backend="spark")
+    with pytest.raises(ValueError, match="scenarios"):
+        Budget(scenarios=0)
+
+
+def test_local_backend_pool_equals_serial_and_keeps_order():
+    tasks = list(range(7))
+    assert run_tasks(_square, tasks, "local", workers=2) == [t * t for t in tasks]
+    assert run_tasks(_square, tasks, "local", workers=1) == [t * t for t in tasks]
+    with pytest.raises(ValueError, match="backend"):
+        run_tasks(_square, tasks, "dask")
+
+
+def test_ray_backend_on_a_local_two_cpu_instance():
+    pytest.importorskip("ray", reason="ray is the optional extra skytwin[ray]")
+    if os.environ.get("SKYTWIN_SKIP_RAY"):
+        pytest.skip("SKYTWIN_SKIP_RAY set")
+    # a function of the experiments package: the Ray workers must find the repository
+    assert run_tasks(number, ["1", "", "True", "2.5"], "ray", workers=2)[2:] == [1.0, 2.5]
+
+
+def test_summarize_counts_failures_and_caps_failed_missions_at_the_limit():
+    rows = [
+        {"completed": True, "mission_time_s": 100.0, "crashes": 0},
+        {"completed": True, "mission_time_s": 200.0, "crashes": 0},
+        {"completed": False, "mission_time_s": None, "crashes": 2},
+    ]
+    for r in rows:
+        r.update(
+            gus_served=10, averted_collisions=1, path_length_m=5.0, slots=3, episode_return=1.0
+        )
+    row = summarize("users", 10, "dt-td3", rows, limit_s=600.0)
+    assert (row["missions"], row["completed"], row["failed"], row["crashed_missions"]) == (
+        3,
+        2,
+        1,
+        1,
+    )
+    assert row["mission_time_s_mean"] == pytest.approx(150.0)
+    assert row["mission_time_capped_s_mean"] == pytest.approx(300.0)
+    assert row["completion_rate"] == pytest.approx(2 / 3)
+
+
+def test_csv_round_trip_and_training_log_columns(tmp_path):
+    path = write_csv(
+        [{"return": 1.5, "crashes": 0}, {"return": float("nan"), "crashes": 3}],
+        tmp_path / "td3.csv",
+    )
+    rows = read_csv(path)
+    assert [number(r["return"]) for r in rows][0] == 1.5 and math.isnan(number(rows[1]["return"]))
+    logs = load_training_logs(tmp_path, ["td3", "ddpg"])
+    assert list(logs) == ["td3"]
+    assert logs["td3"]["episode"].tolist() == [1.0, 2.0]
+    assert logs["td3"]["episode_return"][0] == 1.5

@@ -1,0 +1,67 @@
+"""Convergence figures from tiny training logs written here (tmp_path)."""
+
+import numpy as np
+import pytest
+
+from experiments import fig_convergence, fig_served_collisions
+from experiments.common import LEARNED_METHODS, Budget, number, read_csv, write_csv
+from experiments.registry import canonical, make_figure
+
+
+def _logs(tmp_path, episodes=45):
+    rng = np.random.default_rng(0)
+    for j, method in enumerate(LEARNED_METHODS):
+        rows = []
+        for e in range(episodes):
+            crashes = int(rng.integers(0, 3)) if e < 20 else 0
+            rows.append(
+                {
+                    "episode": e + 1,
+                    "episode_return": 10.0 * e / (j + 1) + rng.normal(),
+                    "slots": 500,
+                    "gus_served": min(10, e // (j + 1)),
+                    "averted_collisions": int(rng.integers(0, 5)),
+                    "crashes": crashes,
+                    "completed": e > 30,
+                }
+            )
+        write_csv(rows, tmp_path / f"{method}.csv")
+    return Budget(train_dir=tmp_path)
+
+
+def test_convergence_writes_png_and_csv_with_the_paper_smoothing(tmp_path):
+    budget = _logs(tmp_path / "train")
+    out = tmp_path / "fig"
+    made = make_figure("fig_convergence", out=out, budget=budget)
+    assert made["png"].stat().st_size > 10_000
+    rows = [r for r in read_csv(out / "fig_convergence.csv") if r["method"] == "td3"]
+    assert len(rows) == 45
+    raw = np.array([number(r["episode_return"]) for r in rows])
+    # smoothed value = trailing mean over 20 episodes; band = half the std of that window
+    assert number(rows[30]["episode_return_smooth"]) == pytest.approx(raw[11:31].mean(), rel=1e-5)
+    assert number(rows[30]["episode_return_halfstd"]) == pytest.approx(
+        raw[11:31].std() / 2, rel=1e-4
+    )
+    summary = {r["method"]: r for r in read_csv(out / "fig_convergence_summary.csv")}
+    # the steepest learner (dt-td3 here) reaches the common threshold first
+    first = {m: number(summary[m]["episodes_to_threshold"]) for m in summary}
+    assert first["dt-td3"] == min(v for v in first.values() if v == v)
+
+
+def test_served_collisions_adds_averted_and_crashes(tmp_path):
+    budget = _logs(tmp_path / "train", episodes=25)
+    out = tmp_path / "fig"
+    made = make_figure("served_collisions", out=out, budget=budget)
+    assert made["png"].exists()
+    for r in read_csv(out / "fig_served_collisions.csv"):
+        assert number(r["collisions"]) == number(r["averted_collisions"]) + number(r["crashes"])
+
+
+def test_missing_logs_and_unknown_figures_are_clear_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no training log"):
+        fig_convergence.run(out=tmp_path, budget=Budget(train_dir=tmp_path))
+    with pytest.raises(FileNotFoundError, match="no training log"):
+        fig_served_collisions.run(out=tmp_path, budget=Budget(train_dir=tmp_path))
+    with pytest.raises(KeyError, match="known: sa_convergence"):
+        canonical("fig_nonsense")
+    assert canonical("fig_served-collisions") == "served_collisions"
