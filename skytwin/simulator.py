@@ -1,0 +1,303 @@
+"""The world step: one UAV relay mission, slot by slot (DESIGN.md section 2, steps 2-7).
+
+Each ``Simulator.step(action)``:
+    2. proposes p -> p' with the paper's kinematics over delta_s;
+    3. asks the shield (``twin``, ``snapshot`` or ``strict``); an averted move leaves the
+       UAV hovering at p;
+    4. otherwise tests the segment against the TRUE buildings (same clearance): a crash
+       leaves the UAV at p and counts one crash;
+    5. otherwise moves to p';
+    6. senses at the new position (radius z tan beta_sen) and marks the communication
+       footprint (radius z tan beta_com) as covered;
+    7. serves one GU (TDMA): among unserved GUs within the cone (3-D distance
+       <= z / cos beta_com), the target GU (first unserved in the schedule) if it is
+       there, else the nearest; LoS by the true buildings; fading drawn from ``rng``;
+       data min(R_bu, R_uk) * delta_2.
+Reward and termination live above this layer (the env).
+
+Choices where DESIGN.md is silent:
+    * ``target_user`` and both target distances refer to the target at the START of the
+      slot, also when the slot completes it.
+    * Ties for the nearest GU go to the lowest index.
+    * Fading is drawn only in slots where a GU is served: one (2, 2) normal draw gives the
+      BS-UAV (Rician) and the UAV-GU (Rician if LoS, Rayleigh if not) powers.
+    * ``bits`` is not capped at the GU's remaining need; ``delivered_bit`` may exceed
+      Lambda in the completing slot.
+    * K is ``scene.n_users`` (the env keeps it equal to ``cfg.mission.n_users``).
+    * ``step`` after ``done`` keeps flying and serves nobody (the env decides when to stop).
+    * The kinematics are computed with Python floats (``_propose_move``); a test holds
+      them equal to ``skytwin.world.kinematics.propose_move``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from skytwin.config import Config
+from skytwin.radio.channel import large_scale_loss_db, rate_bps
+from skytwin.radio.fading import fading_power
+from skytwin.twin.sensing import grid_of
+from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
+from skytwin.twin.twinmap import CoverageMap, TwinMap, sense_and_cover
+from skytwin.world.city import height_map_m
+from skytwin.world.geometry import line_of_sight
+from skytwin.world.scene import Scene
+
+__all__ = ["SHIELD_MODES", "SlotOutcome", "Simulator"]
+
+
+@dataclass(frozen=True)
+class SlotOutcome:
+    """What happened in one slot (see the field comments in the simulator spec)."""
+
+    t: int
+    position_m: np.ndarray
+    proposed_m: np.ndarray
+    speed_mps: float
+    averted: bool
+    crash: bool
+    moved_m: float
+    target_user: int
+    target_dist_before_m: float
+    target_dist_after_m: float
+    served_user: int
+    rate_uk_bps: float
+    bits: float
+    completed_user: int
+    revealed_cells: int
+    covered_cells: int
+    done: bool
+
+
+def _frozen(values: Sequence[float]) -> np.ndarray:
+    arr = np.array(values, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+def _propose_move(pos: tuple, action: np.ndarray, v_max_mps: float, slot_s: float):
+    """Paper eq. 1 with Python floats: ((x', y', z'), speed_mps); same maths as kinematics."""
+    a = action.tolist() if type(action) is np.ndarray and action.shape == (3,) else None
+    if a is None:
+        a = np.asarray(action, dtype=float).ravel().tolist()
+    if len(a) != 3 or not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
+        raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action!r}")
+    u0 = (min(max(float(a[0]), -1.0), 1.0) + 1.0) / 2.0
+    u1 = (min(max(float(a[1]), -1.0), 1.0) + 1.0) / 2.0
+    u2 = (min(max(float(a[2]), -1.0), 1.0) + 1.0) / 2.0
+    speed = u0 * v_max_mps
+    psi_ver, psi_hor = u1 * math.pi, u2 * 2.0 * math.pi
+    s = speed * slot_s
+    horizontal = s * math.sin(psi_ver)
+    dx, dy = horizontal * math.cos(psi_hor), horizontal * math.sin(psi_hor)
+    return (pos[0] + dx, pos[1] + dy, pos[2] + s * math.cos(psi_ver)), speed
+
+
+class Simulator:
+    """One mission: the UAV, the twin, the shield and the GUs' data (module docstring).
+
+    Args:
+        cfg: the configuration.
+        scene: the true city and the K GUs.
+        schedule: a permutation of range(K), the service order.
+        shield_mode: one of ``SHIELD_MODES``.
+        rng: the source of the fading draws.
+
+    Raises:
+        ValueError: for an unknown shield mode or a schedule that is not a permutation.
+    """
+
+    def __init__(
+        self,
+        cfg: Config,
+        scene: Scene,
+        schedule: Sequence[int],
+        shield_mode: str,
+        rng: np.random.Generator,
+    ) -> None:
+        self.cfg, self.scene, self.shield_mode, self._rng = cfg, scene, shield_mode, rng
+        self.schedule = _check_schedule(schedule, scene.n_users)
+        grid = grid_of(cfg.area)
+        self._shield = Shield(cfg, grid, shield_mode)
+        self._crash_index = BoxIndex(scene.box_min_m, scene.box_max_m, cfg.uav.clearance_m)
+        self._los_index = BoxIndex(scene.box_min_m, scene.box_max_m, 0.0)
+        self.true_height_m = height_map_m(scene, cfg.area)
+        self.true_height_m.setflags(write=False)
+        self._twin = TwinMap(grid, self.true_height_m)
+        self._coverage = CoverageMap(grid)
+        self._users = [tuple(u) for u in scene.users_m.tolist()]
+        self._need_bit = cfg.mission.data_mbit * 1e6
+        self._range_factor = 1.0 / math.cos(cfg.radio.beta_com_rad)
+        self._tan_sen = math.tan(cfg.radio.beta_sen_rad)
+        self._tan_com = math.tan(cfg.radio.beta_com_rad)
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self.t = 0
+        self._pos = tuple(float(v) for v in self.cfg.uav.start_m)
+        self.position_m = _frozen(self._pos)
+        self.trail_m = [self.position_m]
+        k = self.scene.n_users
+        self.delivered_bit = np.zeros(k)
+        self.served = np.zeros(k, dtype=bool)
+        self._queue = list(self.schedule.tolist())  # unserved GUs in schedule order
+        self.averted_total = self.crashes_total = 0
+        self.path_length_m = 0.0
+        self._sensed_at: tuple | None = None
+        self._sense_and_cover()
+
+    # read-only views -----------------------------------------------------------------
+    @property
+    def known(self) -> np.ndarray:
+        """(m, n) bool: cells revealed so far this episode (the twin map)."""
+        return self._twin.known
+
+    @property
+    def known_height_m(self) -> np.ndarray:
+        """(m, n) revealed heights [m], 0 where unknown or empty."""
+        return self._twin.known_height_m
+
+    @property
+    def snapshot(self) -> np.ndarray:
+        """(m, n) bool: the cells of the most recent sensing footprint."""
+        return self._twin.snapshot
+
+    @property
+    def covered(self) -> np.ndarray:
+        """(m, n) bool: cells ever covered by the communication footprint."""
+        return self._coverage.covered
+
+    def target_user(self) -> int:
+        """The first unserved GU in the schedule, -1 when all are served."""
+        return self._queue[0] if self._queue else -1
+
+    def state_height_m(self) -> np.ndarray:
+        """(m, n) heights the shield and the state see [m].
+
+        twin/strict: the known heights; snapshot: the known heights on the latest sensing
+        footprint only, 0 elsewhere (a fresh array).
+        """
+        if self.shield_mode == "snapshot":
+            return self._twin.snapshot_height_m()
+        return self._twin.known_height_m
+
+    # the slot ------------------------------------------------------------------------
+    def step(self, action: np.ndarray) -> SlotOutcome:
+        """Run one slot (DESIGN.md section 2, steps 2-7) for an action in [-1, 1]^3."""
+        p = self._pos
+        q, speed = _propose_move(p, action, self.cfg.uav.v_max_mps, self.cfg.slot.slot_s)
+        self.t += 1
+        target = self.target_user()
+        averted, crash = self._fly(p, q)
+        revealed, covered = self._sense_and_cover()
+        served, rate_uk, bits, completed = self._serve(target)
+        new = self._pos
+        return SlotOutcome(
+            t=self.t,
+            position_m=self.position_m,
+            proposed_m=_frozen(q),
+            speed_mps=speed,
+            averted=averted,
+            crash=crash,
+            moved_m=math.dist(p, new),
+            target_user=target,
+            target_dist_before_m=self._dist_to(target, p),
+            target_dist_after_m=self._dist_to(target, new),
+            served_user=served,
+            rate_uk_bps=rate_uk,
+            bits=bits,
+            completed_user=completed,
+            revealed_cells=revealed,
+            covered_cells=covered,
+            done=not self._queue,
+        )
+
+    def _fly(self, p: tuple, q: tuple) -> tuple[bool, bool]:
+        """Steps 3-5: shield, crash test, move. Returns (averted, crash)."""
+        if self._shield.averted(p, q, self._twin):
+            self.averted_total += 1
+            averted, crash = True, False
+        elif self._crash_index.segment_hits(p, q):
+            self.crashes_total += 1
+            averted, crash = False, True
+        else:
+            self.path_length_m += math.dist(p, q)
+            self._pos = q
+            self.position_m = _frozen(q)
+            averted = crash = False
+        self.trail_m.append(self.position_m)
+        return averted, crash
+
+    def _sense_and_cover(self) -> tuple[int, int]:
+        """Step 6: reveal the sensing footprint, mark the communication footprint.
+
+        One compiled pass does both. A UAV that did not move sees the same footprints
+        again, so nothing new is revealed or covered and the snapshot stays as it is.
+        """
+        x, y, z = self._pos
+        if self._sensed_at == self._pos:
+            return 0, 0
+        self._sensed_at = self._pos
+        r_sen, r_com = z * self._tan_sen, z * self._tan_com
+        return sense_and_cover(self._twin, self._coverage, x, y, r_sen, r_com)
+
+    def _dist_to(self, user: int, pos: tuple) -> float:
+        return math.dist(pos, self._users[user]) if user >= 0 else math.nan
+
+    def _choose_user(self, target: int) -> int:
+        """The GU served this slot: target if inside the cone, else the nearest; -1 if none."""
+        pos = self._pos
+        reach = pos[2] * self._range_factor
+        if target >= 0 and math.dist(pos, self._users[target]) <= reach:
+            return target
+        best, best_d = -1, math.inf
+        for k in sorted(self._queue):
+            d = math.dist(pos, self._users[k])
+            if d <= reach and d < best_d:
+                best, best_d = k, d
+        return best
+
+    def _serve(self, target: int) -> tuple[int, float, float, int]:
+        """Step 7. Returns (served_user, rate_uk_bps, bits, completed_user)."""
+        k = self._choose_user(target)
+        if k < 0:
+            return -1, 0.0, 0.0, -1
+        r_bu, r_uk = self._rates_bps(k)
+        bits = min(r_bu, r_uk) * self.cfg.slot.delta2_s
+        self.delivered_bit[k] += bits
+        if self.delivered_bit[k] < self._need_bit:
+            return k, r_uk, bits, -1
+        self.served[k] = True
+        self._queue.remove(k)
+        return k, r_uk, bits, k
+
+    def _rates_bps(self, k: int) -> tuple[float, float]:
+        """(R_bu, R_uk) this slot for GU k, with fading from the simulator's rng."""
+        radio, pos, user = self.cfg.radio, self._pos, self._users[k]
+        boxes = self._los_index.candidates(pos, user)
+        los = not boxes or bool(
+            line_of_sight(pos, user, self.scene.box_min_m[boxes], self.scene.box_max_m[boxes])[0]
+        )
+        dist = np.array([math.dist(pos, radio.bs_m), math.dist(pos, user)])
+        link_los = np.array([True, los])
+        loss = large_scale_loss_db(dist, link_los, radio)
+        power = fading_power(self._rng, link_los, radio)
+        r_bu, r_uk = rate_bps(np.array([radio.p_bs_dbm, radio.p_uav_dbm]), loss, power, radio)
+        return float(r_bu), float(r_uk)
+
+
+def _check_schedule(schedule: Sequence[int], n_users: int) -> np.ndarray:
+    """The schedule as a read-only (K,) int array; ValueError unless a permutation of range(K)."""
+    arr = np.asarray(schedule)
+    ok = arr.shape == (n_users,) and np.issubdtype(arr.dtype, np.integer)
+    if not ok or not np.array_equal(np.sort(arr), np.arange(n_users)):
+        raise ValueError(
+            f"schedule = {list(np.ravel(schedule))!r} must be a permutation of range({n_users})"
+        )
+    arr = arr.astype(int)
+    arr.setflags(write=False)
+    return arr

@@ -1,0 +1,192 @@
+import math
+
+import numpy as np
+import pytest
+
+from skytwin.config import Config
+from skytwin.twin.sensing import disk_mask, grid_of, sensing_radius_m
+from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
+from skytwin.twin.twinmap import CoverageMap, TwinMap, sense_and_cover
+from skytwin.world.city import height_map_m, scene_from_seed
+from skytwin.world.geometry import segments_hit_boxes
+
+CFG = Config()
+AREA = CFG.area
+GRID = grid_of(AREA)
+CX, CY = np.meshgrid(GRID.centres_x_m, GRID.centres_y_m, indexing="ij")
+
+
+def _brute_disk(x: float, y: float, r: float) -> np.ndarray:
+    return np.hypot(CX - x, CY - y) <= r
+
+
+def _cell_boxes(heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every cell with height > 0 as a box, over the whole grid (brute force)."""
+    ii, jj = np.nonzero(heights > 0)
+    lo = np.column_stack([GRID.edges_x_m[ii], GRID.edges_y_m[jj], np.zeros(len(ii))])
+    hi = np.column_stack([GRID.edges_x_m[ii + 1], GRID.edges_y_m[jj + 1], heights[ii, jj]])
+    return lo, hi
+
+
+def _brute_hits(p, q, heights: np.ndarray) -> bool:
+    lo, hi = _cell_boxes(heights)
+    return bool(segments_hit_boxes(p, q, lo, hi, CFG.uav.clearance_m).any()) if len(lo) else False
+
+
+def test_disk_mask_equals_brute_force():
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        x, y = rng.uniform(-100, 1100, 2)
+        r = rng.uniform(0, 150)
+        assert np.array_equal(disk_mask(np.array([x, y]), r, AREA), _brute_disk(x, y, r))
+
+
+def test_disk_mask_counts_and_errors():
+    # centred on a cell centre: radius 10 m holds the cell and its 4 edge neighbours
+    assert disk_mask(np.array([505.0, 505.0, 70.0]), 10.0, AREA).sum() == 5
+    assert disk_mask(np.array([505.0, 505.0]), 0.0, AREA).sum() == 1
+    with pytest.raises(ValueError, match="radius_m"):
+        disk_mask(np.array([0.0, 0.0]), -1.0, AREA)
+
+
+def test_sensing_reveals_exactly_the_footprint_with_true_heights():
+    scene = scene_from_seed(CFG, 3)
+    true_h = height_map_m(scene, AREA)
+    twin = TwinMap(GRID, true_h)
+    rng = np.random.default_rng(1)
+    union = np.zeros_like(twin.known)
+    for _ in range(200):
+        x, y = rng.uniform(0, 1000, 2)
+        r = sensing_radius_m(rng.uniform(10, 140), CFG.radio.beta_sen_rad)
+        footprint = _brute_disk(x, y, r)
+        new = twin.sense(x, y, r)
+        assert new == np.count_nonzero(footprint & ~union)
+        union |= footprint
+        assert np.array_equal(twin.snapshot, footprint)  # only the latest sensing
+        assert np.array_equal(twin.known, union)
+        assert np.array_equal(twin.known_height_m, np.where(union, true_h, 0.0))
+    assert np.array_equal(twin.snapshot_height_m(), np.where(twin.snapshot, true_h, 0.0))
+
+
+def test_fused_kernel_equals_sense_then_cover():
+    true_h = height_map_m(scene_from_seed(CFG, 4), AREA)
+    ref, fast = TwinMap(GRID, true_h), TwinMap(GRID, true_h)
+    ref_cov, fast_cov = CoverageMap(GRID), CoverageMap(GRID)
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        x, y = rng.uniform(-50, 1050, 2)
+        z = rng.uniform(10, 140)
+        r_sen, r_com = z * math.tan(math.pi / 6), z * math.tan(math.pi / 4)
+        expected = (ref.sense(x, y, r_sen), ref_cov.cover(x, y, r_com))
+        assert sense_and_cover(fast, fast_cov, x, y, r_sen, r_com) == expected
+        for name in ("known", "known_height_m", "snapshot"):
+            assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+        assert np.array_equal(fast_cov.covered, ref_cov.covered)
+        assert np.array_equal(ref_cov.covered, ref_cov.covered | _brute_disk(x, y, r_com))
+
+
+def test_twin_map_rejects_a_wrong_shape():
+    with pytest.raises(ValueError, match="shape"):
+        TwinMap(GRID, np.zeros((3, 3)))
+
+
+def test_box_index_equals_segments_hit_boxes():
+    rng = np.random.default_rng(3)
+    lo = np.column_stack([rng.uniform(0, 900, (40, 2)), np.zeros(40)])
+    hi = lo + np.column_stack([rng.uniform(10, 100, (40, 2)), rng.uniform(20, 150, 40)])
+    for n_boxes in (8, 40):  # the Python and the numpy prefilter
+        index = BoxIndex(lo[:n_boxes], hi[:n_boxes], 5.0)
+        for _ in range(500):
+            p = rng.uniform([0, 0, 0], [1000, 1000, 150])
+            q = p + rng.normal(0, 60, 3)
+            want = segments_hit_boxes(p, q, lo[:n_boxes], hi[:n_boxes], 5.0).any()
+            assert index.segment_hits(tuple(p), tuple(q)) == want
+
+
+def _random_twin(seed: int, n_senses: int) -> TwinMap:
+    cfg = CFG.override({"city.obstacle_ratio": 0.08})
+    true_h = height_map_m(scene_from_seed(cfg, seed), AREA)
+    twin = TwinMap(GRID, true_h)
+    rng = np.random.default_rng(seed)
+    for _ in range(n_senses):
+        twin.sense(*rng.uniform(0, 1000, 2), rng.uniform(20, 80))
+    return twin
+
+
+def _random_moves(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    p = rng.uniform([0, 0, 10], [1000, 1000, 140], (n, 3))
+    return p, p + rng.uniform(-48, 48, (n, 3))
+
+
+def _believed(twin: TwinMap, mode: str) -> np.ndarray:
+    if mode == "twin":
+        return twin.known_height_m
+    if mode == "snapshot":
+        return np.where(twin.snapshot, twin.known_height_m, 0.0)
+    return np.where(twin.known, twin.known_height_m, AREA.height_m)
+
+
+@pytest.mark.parametrize("mode", SHIELD_MODES)
+def test_shield_equals_brute_force_over_the_whole_map(mode):
+    """Random moves in dense random cities: the windowed shield decides exactly as a
+    brute-force test of the segment against every believed cell box (strict mode has
+    ~10 000 boxes per test, so it gets fewer moves)."""
+    shield = Shield(CFG, GRID, mode)
+    rng = np.random.default_rng(7)
+    averted, per_city = 0, 400 if mode == "strict" else 2500
+    for seed in range(4):
+        twin = _random_twin(seed, n_senses=40)
+        believed = _believed(twin, mode)
+        for p, q in zip(*_random_moves(rng, per_city), strict=True):
+            want = shield.leaves_area(q) or _brute_hits(p, q, believed)
+            got = shield.averted(tuple(p), tuple(q), twin)
+            assert got == want, (mode, p, q)
+            averted += got
+    assert 0 < averted < 4 * per_city  # both outcomes were exercised
+
+
+def test_twin_mode_never_executes_a_move_near_a_revealed_building():
+    """10 000 random moves: no executed move comes within the clearance of a known cell."""
+    shield = Shield(CFG, GRID, "twin")
+    rng = np.random.default_rng(8)
+    executed = near_known = 0
+    for seed in range(10, 14):
+        twin = _random_twin(seed, n_senses=60)
+        for p, q in zip(*_random_moves(rng, 2500), strict=True):
+            if shield.averted(tuple(p), tuple(q), twin):
+                near_known += _brute_hits(p, q, twin.known_height_m)
+                continue
+            executed += 1
+            assert not _brute_hits(p, q, twin.known_height_m)
+    assert executed > 1000 and near_known > 100
+
+
+def test_snapshot_mode_forgets_what_is_not_in_the_latest_sensing():
+    true_h = np.zeros((AREA.grid_m, AREA.grid_n))
+    true_h[50:55, 50:55] = 100.0  # a building at x, y in [500, 550]
+    twin = TwinMap(GRID, true_h)
+    twin.sense(525.0, 525.0, 60.0)  # reveal it
+    p, q = (470.0, 525.0, 50.0), (510.0, 525.0, 50.0)  # flies into it
+    assert Shield(CFG, GRID, "twin").averted(p, q, twin)
+    assert Shield(CFG, GRID, "snapshot").averted(p, q, twin)
+    twin.sense(200.0, 200.0, 30.0)  # the latest sensing is elsewhere now
+    assert Shield(CFG, GRID, "twin").averted(p, q, twin)
+    assert not Shield(CFG, GRID, "snapshot").averted(p, q, twin)
+    assert Shield(CFG, GRID, "strict").averted((200.0, 200.0, 50.0), (240.0, 200.0, 50.0), twin)
+
+
+def test_shield_area_limits_and_modes():
+    shield = Shield(CFG, GRID, "twin")
+    twin = TwinMap(GRID, np.zeros((AREA.grid_m, AREA.grid_n)))
+    inside = (500.0, 500.0, 50.0)
+    assert not shield.averted(inside, (520.0, 500.0, 60.0), twin)
+    assert not shield.averted(inside, (500.0, 500.0, 10.0), twin)  # z_min is allowed
+    for q in [
+        (500.0, 500.0, 9.9),
+        (500.0, 500.0, 140.1),
+        (-0.1, 500.0, 50.0),
+        (500.0, 1000.1, 50.0),
+    ]:
+        assert shield.averted(inside, q, twin), q
+    with pytest.raises(ValueError, match="shield_mode"):
+        Shield(CFG, GRID, "oracle")
