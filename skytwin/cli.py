@@ -25,6 +25,47 @@ def version() -> None:
     typer.echo(__version__)
 
 
+@app.command()
+def schedule(
+    users: int = typer.Option(10, help="number of GUs K (>= 1)"),
+    seed: int = typer.Option(0, help="scenario seed (GU positions of scene_from_seed)"),
+    method: str = typer.Option(
+        "adaptive-sa", help="greedy, random, classic-sa, adaptive-sa, exact, each with +ls"
+    ),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+) -> None:
+    """Order the GUs of one scenario (the paper's Algorithm 1 by default)."""
+    import json
+    import time
+
+    import numpy as np
+
+    from skytwin.config import Config
+    from skytwin.scheduling import SOLVERS, solve
+    from skytwin.world.city import scene_from_seed
+
+    if method not in SOLVERS:
+        fail(f"unknown --method {method!r}; allowed: {', '.join(SOLVERS)}")
+    if users < 1:
+        fail(f"--users must be at least 1, got {users}")
+    try:
+        cfg = Config().override({"mission.n_users": users})
+        users_m = scene_from_seed(cfg, seed).users_m  # a schedule ignores the buildings
+        t0 = time.perf_counter()
+        res = solve(method, users_m, np.asarray(cfg.uav.start_m), np.random.default_rng(seed))
+        seconds = time.perf_counter() - t0
+    except ValueError as err:  # ConfigError, SceneGenerationError, exact with K > 16
+        fail(str(err))
+    order = res.order.tolist()
+    if as_json:
+        out = {"method": res.method, "users": users, "seed": seed, "order": order}
+        typer.echo(json.dumps({**out, "cost_m": res.cost_m, "seconds": seconds}))
+        return
+    typer.echo(f"method: {res.method}  users: {users}  seed: {seed}")
+    typer.echo("order: " + " ".join(map(str, order)))
+    typer.echo(f"cost: {res.cost_m:.1f} m\ntime: {1e3 * seconds:.2f} ms")
+
+
 def _experiments():
     """The figure registry; ``experiments/`` lives beside the package, outside it."""
     import sys
