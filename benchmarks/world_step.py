@@ -4,9 +4,10 @@ Runs ``Simulator.step`` with uniform random actions in [-1, 1]^3 on the default 
 (K = 10 GUs, 8 buildings, ``scene_from_seed``), one episode after another (a fresh
 Simulator when all GUs are served or after T slots), and reports slots per second.
 A second pass runs the same phases as ``step`` one by one (propose, shield + crash test
-+ move, sense + cover, service, outcome record) to say where the time goes, in
-microseconds per slot. Each figure is the best of ``--repeats`` runs (the machine is
-shared; the best run is the least disturbed one).
++ move, sense + cover, service, building the SlotOutcome) to say where the time goes, in
+microseconds per slot (their sum differs a little from the whole step: the timer calls,
+Simulator construction per episode and run-to-run noise). Each figure is the best of
+``--repeats`` runs (the machine is shared; the best run is the least disturbed one).
 
 Usage:
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/world_step.py [--slots N] [--mode twin]
@@ -18,12 +19,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 
 import numpy as np
 
 from skytwin.config import Config
-from skytwin.simulator import SHIELD_MODES, Simulator, _propose_move
+from skytwin.simulator import (
+    SHIELD_MODES,
+    Simulator,
+    SlotOutcome,
+    _frozen,
+    _make_outcome,
+    _propose_move,
+)
 from skytwin.world.city import scene_from_seed
 
 
@@ -53,29 +62,56 @@ def _run_steps(cfg: Config, mode: str, actions: np.ndarray, seed: int) -> tuple[
     return time.perf_counter() - t0, stats
 
 
+def _outcome(sim: Simulator, p: tuple, q: tuple, pieces: tuple) -> SlotOutcome:
+    """The SlotOutcome that ``step`` builds from one slot's pieces (same work)."""
+    (averted, crash), (revealed, covered), (served, rate, bits, completed), target = pieces
+    new = sim._pos
+    return _make_outcome(
+        t=sim.t,
+        position_m=sim.position_m,
+        proposed_m=_frozen(q),
+        speed_mps=0.0,
+        averted=averted,
+        crash=crash,
+        moved_m=math.dist(p, new),
+        target_user=target,
+        target_dist_before_m=sim._dist_to(target, p),
+        target_dist_after_m=sim._dist_to(target, new),
+        served_user=served,
+        rate_uk_bps=rate,
+        bits=bits,
+        completed_user=completed,
+        revealed_cells=revealed,
+        covered_cells=covered,
+        done=not sim._queue,
+    )
+
+
 def _run_phases(cfg: Config, mode: str, actions: np.ndarray, seed: int) -> dict[str, float]:
     """Seconds per phase, running the phases of ``Simulator.step`` one by one."""
     sims = _episodes(cfg, mode, seed)
     sim = next(sims)
     clock = time.perf_counter
-    spent = dict.fromkeys(("propose", "shield_crash_move", "sense_cover", "service"), 0.0)
+    names = ("propose", "shield_crash_move", "sense_cover", "service", "outcome")
+    spent = dict.fromkeys(names, 0.0)
     v_max, slot_s = cfg.uav.v_max_mps, cfg.slot.slot_s
     for a in actions:
         t0 = clock()
         p = sim._pos
         q, _ = _propose_move(p, a, v_max, slot_s)
         sim.t += 1
+        target = sim.target_user()
         t1 = clock()
-        sim._fly(p, q)
+        flown = sim._fly(p, q)
         t2 = clock()
-        sim._sense_and_cover()
+        sensed = sim._sense_and_cover()
         t3 = clock()
-        sim._serve(sim.target_user())
+        service = sim._serve(target)
         t4 = clock()
-        spent["propose"] += t1 - t0
-        spent["shield_crash_move"] += t2 - t1
-        spent["sense_cover"] += t3 - t2
-        spent["service"] += t4 - t3
+        _outcome(sim, p, q, (flown, sensed, service, target))
+        t5 = clock()
+        for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+            spent[name] += dt
         if not sim._queue or sim.t >= cfg.slot.max_slots:
             sim = next(sims)
     return spent
@@ -97,15 +133,17 @@ def main() -> None:
     per_phase = {k: min(p[k] for p in phases) / args.slots * 1e6 for k in phases[0]}
     slots_per_s = args.slots / best_s
     us_per_slot = 1e6 / slots_per_s
-    per_phase["outcome_and_rest"] = us_per_slot - sum(per_phase.values())
+    phase_sum = sum(per_phase.values())
     print(f"mode {args.mode}: {args.slots} slots x {args.repeats} repeats, {stats}")
     print(f"best {best_s:.3f} s -> {slots_per_s:,.0f} slots/s ({us_per_slot:.1f} us/slot)")
     for name, us in per_phase.items():
         print(f"  {name:18s} {us:6.1f} us/slot")
+    print(f"  {'sum of phases':18s} {phase_sum:6.1f} us/slot (timed one by one)")
     result = {
         "slots_per_s": round(slots_per_s, 1),
         "us_per_slot": round(us_per_slot, 2),
         "phase_us": {k: round(v, 2) for k, v in per_phase.items()},
+        "phase_sum_us": round(phase_sum, 2),
         "mode": args.mode,
         "slots": args.slots,
         **stats,

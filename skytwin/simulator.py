@@ -25,8 +25,15 @@ Choices where DESIGN.md is silent:
       Lambda in the completing slot.
     * K is ``scene.n_users`` (the env keeps it equal to ``cfg.mission.n_users``).
     * ``step`` after ``done`` keeps flying and serves nobody (the env decides when to stop).
+    * The snapshot is the whole footprint of the latest sensing (known before or not).
+      A slot that ends where it began (hover, averted, crash) senses the same footprint,
+      so it reveals and covers nothing new and the snapshot stays.
+    * The shield sees cells, not buildings: a known cell stands as a box as tall as the
+      tallest building overlapping it, so it is conservative near building edges.
+    * A crash or an averted move appends the unchanged position to ``trail_m``.
     * The kinematics are computed with Python floats (``_propose_move``); a test holds
-      them equal to ``skytwin.world.kinematics.propose_move``.
+      them equal to ``skytwin.world.kinematics.propose_move``. Sensing, coverage and the
+      shield's window scan are small numba kernels (``skytwin.twin``).
 """
 
 from __future__ import annotations
@@ -73,6 +80,17 @@ class SlotOutcome:
     done: bool
 
 
+def _make_outcome(**fields) -> SlotOutcome:
+    """A SlotOutcome without the frozen ``__init__`` (17 ``object.__setattr__`` calls).
+
+    The result is an ordinary frozen SlotOutcome (fields, eq, repr; assignment raises);
+    a test holds it equal to ``SlotOutcome(**fields)``. It saves ~5 us of a ~60 us slot.
+    """
+    out = object.__new__(SlotOutcome)
+    out.__dict__.update(fields)
+    return out
+
+
 def _frozen(values: Sequence[float]) -> np.ndarray:
     arr = np.array(values, dtype=float)
     arr.setflags(write=False)
@@ -106,6 +124,14 @@ class Simulator:
         schedule: a permutation of range(K), the service order.
         shield_mode: one of ``SHIELD_MODES``.
         rng: the source of the fading draws.
+
+    Attributes (read-only; arrays must not be mutated from outside):
+        t: slots run so far. position_m: (3,) [m]. schedule: (K,) int.
+        delivered_bit: (K,) data delivered [bit]. served: (K,) bool.
+        known, known_height_m, snapshot, covered: (m, n) twin-map views (properties).
+        true_height_m: (m, n) ground truth [m], for rendering and evaluation only.
+        trail_m: positions, start included. averted_total, crashes_total: counts.
+        path_length_m: distance flown [m].
 
     Raises:
         ValueError: for an unknown shield mode or a schedule that is not a permutation.
@@ -196,7 +222,7 @@ class Simulator:
         revealed, covered = self._sense_and_cover()
         served, rate_uk, bits, completed = self._serve(target)
         new = self._pos
-        return SlotOutcome(
+        return _make_outcome(
             t=self.t,
             position_m=self.position_m,
             proposed_m=_frozen(q),
@@ -255,9 +281,9 @@ class Simulator:
         if target >= 0 and math.dist(pos, self._users[target]) <= reach:
             return target
         best, best_d = -1, math.inf
-        for k in sorted(self._queue):
+        for k in self._queue:
             d = math.dist(pos, self._users[k])
-            if d <= reach and d < best_d:
+            if d <= reach and (d < best_d or (d == best_d and k < best)):
                 best, best_d = k, d
         return best
 

@@ -50,6 +50,15 @@ def test_bad_actions_raise(bad):
     assert sim.t == 0
 
 
+def test_fast_outcome_is_a_plain_frozen_slot_outcome():
+    out = _sim(_scene([[500, 500, 0]])).step(HOVER)
+    fields = {f.name: getattr(out, f.name) for f in dataclasses.fields(SlotOutcome)}
+    assert out == SlotOutcome(**fields) and type(out) is SlotOutcome
+    assert set(vars(out)) == set(fields)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        out.bits = 1.0
+
+
 def test_bad_mode_or_schedule_raise():
     scene = _scene([[500, 500, 0], [600, 600, 0]])
     with pytest.raises(ValueError, match="shield_mode"):

@@ -79,8 +79,8 @@ class Grid:
 
     def rect_window(self, lo_x_m: float, hi_x_m: float, lo_y_m: float, hi_y_m: float) -> Window:
         """The cells whose closed footprint meets the rectangle [lo_x, hi_x] x [lo_y, hi_y]."""
-        i0, i1 = _edge_range(lo_x_m, hi_x_m, self.cell_x_m, self.m)
-        j0, j1 = _edge_range(lo_y_m, hi_y_m, self.cell_y_m, self.n)
+        i0, i1 = edge_range(lo_x_m, hi_x_m, self.cell_x_m, self.m)
+        j0, j1 = edge_range(lo_y_m, hi_y_m, self.cell_y_m, self.n)
         return slice(i0, i1), slice(j0, j1)
 
 
@@ -92,7 +92,8 @@ def centre_range(c_m: float, r_m: float, cell_m: float, cells: int) -> tuple[int
     return i0, max(i0, i1)
 
 
-def _edge_range(lo_m: float, hi_m: float, cell_m: float, cells: int) -> tuple[int, int]:
+@njit(cache=True)
+def edge_range(lo_m: float, hi_m: float, cell_m: float, cells: int) -> tuple[int, int]:
     """Index range [i0, i1) of closed cells [i, i + 1] * cell that meet [lo, hi]."""
     i0 = max(0, math.ceil(lo_m / cell_m - 1e-9) - 1)
     i1 = min(cells, math.floor(hi_m / cell_m + 1e-9) + 1)

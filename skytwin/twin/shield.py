@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from skytwin.config import Config
-from skytwin.twin.sensing import Grid
+from skytwin.twin.sensing import Grid, edge_range
 from skytwin.twin.twinmap import TwinMap
 from skytwin.world.geometry import segments_hit_boxes
 
@@ -119,23 +119,21 @@ class Shield:
     def hits_known(self, p: Point, q: Point, twin: TwinMap) -> bool:
         """True when segment p-q comes within the clearance of an obstacle the mode knows."""
         c = self.clearance_m
-        window = self.grid.rect_window(
-            min(p[0], q[0]) - c, max(p[0], q[0]) + c, min(p[1], q[1]) - c, max(p[1], q[1]) + c
-        )
+        g = self.grid
         floor_m = min(p[2], q[2]) - c  # a box lower than this cannot come within c
-        rows, cols = window
-        tallest = _window_max_height(
+        i0, i1, j0, j1, tallest = _window_max_height(
             twin.known_height_m, twin.known, twin.snapshot, self._mode_code,
-            self._unknown_height_m, rows.start, rows.stop, cols.start, cols.stop,
+            self._unknown_height_m, g.cell_x_m, g.cell_y_m,
+            min(p[0], q[0]) - c, max(p[0], q[0]) + c, min(p[1], q[1]) - c, max(p[1], q[1]) + c,
         )  # fmt: skip
         if tallest <= 0.0 or tallest < floor_m:
             return False  # nothing tall enough: the common case
+        window = (slice(i0, i1), slice(j0, j1))
         heights = self.window_heights_m(twin, window)
         tall = heights >= floor_m if floor_m > 0.0 else heights > 0.0
         ii, jj = np.nonzero(tall)
-        ii += window[0].start
-        jj += window[1].start
-        g = self.grid
+        ii += i0
+        jj += j0
         lo = np.column_stack((g.edges_x_m[ii], g.edges_y_m[jj], np.zeros(len(ii))))
         hi = np.column_stack((g.edges_x_m[ii + 1], g.edges_y_m[jj + 1], heights[tall]))
         return bool(segments_hit_boxes(p, q, lo, hi, c).any())
@@ -151,8 +149,16 @@ class Shield:
 
 
 @njit(cache=True)
-def _window_max_height(known_h, known, snapshot, mode, unknown_h, i0, i1, j0, j1):
-    """Tallest height a mode (0 twin, 1 snapshot, 2 strict) believes in on a window."""
+def _window_max_height(
+    known_h, known, snapshot, mode, unknown_h, cell_x, cell_y, lo_x, hi_x, lo_y, hi_y
+):  # pragma: no cover - compiled
+    """The cells meeting a rectangle and the tallest height a mode believes in there.
+
+    Modes: 0 twin, 1 snapshot, 2 strict. Returns (i0, i1, j0, j1, height) with the
+    window of the closed cells that meet [lo_x, hi_x] x [lo_y, hi_y].
+    """
+    i0, i1 = edge_range(lo_x, hi_x, cell_x, known.shape[0])
+    j0, j1 = edge_range(lo_y, hi_y, cell_y, known.shape[1])
     best = 0.0
     for i in range(i0, i1):
         for j in range(j0, j1):
@@ -163,4 +169,4 @@ def _window_max_height(known_h, known, snapshot, mode, unknown_h, i0, i1, j0, j1
             else:
                 h = 0.0
             best = max(best, h)
-    return best
+    return i0, i1, j0, j1, best
