@@ -60,12 +60,13 @@ def test_a_move_into_a_known_building_is_averted_in_twin_mode():
     assert reward == pytest.approx(info["reward_terms"]["total"])
 
 
-def test_the_completing_slot_adds_w7_minus_tf():
-    env, _, _ = _env("twin", _scene([[300.0, 300.0, 0.0]]), data_mbit=5.0)
+def test_the_completing_slot_adds_w7_minus_tf_and_the_served_gu_vanishes():
+    env, obs, _ = _env("twin", _scene([[305.0, 305.0, 0.0]]), data_mbit=5.0)
+    assert obs[0][30, 30] == pytest.approx(-1.0)  # K = 1: mu = 1, scaled -mu J_dp / (K J_dp)
     policy, t = ClimbAndGo(), 0
     while True:
         t += 1
-        _, reward, terminated, truncated, info = env.step(policy(env))
+        obs, reward, terminated, truncated, info = env.step(policy(env))
         if terminated or truncated:
             break
         assert info["reward_terms"]["r7"] == 0.0
@@ -74,6 +75,7 @@ def test_the_completing_slot_adds_w7_minus_tf():
     assert terms["r7"] == pytest.approx(RC.w7 - t)
     assert reward == pytest.approx(terms["shaped"] + RC.w7 - t)
     assert info["completed"] and info["mission_time_s"] == pytest.approx(t * CFG.slot.slot_s)
+    assert obs[0].min() == 0.0  # no APF left, only the communication disk
 
 
 def _reveal_then_leave(shield):
