@@ -21,6 +21,7 @@ The plots draw the capped mean; the CSV carries both and the number of failures.
 from __future__ import annotations
 
 import csv
+import json
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -227,13 +228,31 @@ def _error_row(index: int, exc: Exception) -> dict:
     }
 
 
+_FLOWN: dict[str, list[dict]] = {}
+"""Rows of tasks already flown in this process (sweeps share their default point)."""
+
+
+def _task_key(task: SweepTask) -> str:
+    stamp = (
+        Path(task.policy).stat().st_mtime_ns if task.policy and Path(task.policy).exists() else 0
+    )
+    return json.dumps([task.method, task.config, task.indices, task.policy, stamp], sort_keys=True)
+
+
 def run_sweep(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -> list[dict]:
-    """Fly every method at every point; one summary row per (point, method)."""
+    """Fly every method at every point; one summary row per (point, method).
+
+    A task flown before in this process with the same method, config, scenarios and
+    policy file is not flown again (``users = 10`` and ``data_mbit = 10`` are the same
+    scenario).
+    """
     tasks = sweep_tasks(cfg, knob, values, budget)
-    outputs = run_tasks(fly_chunk, tasks, budget.backend, budget.workers, budget.address)
+    todo = [t for t in tasks if _task_key(t) not in _FLOWN]
+    outputs = run_tasks(fly_chunk, todo, budget.backend, budget.workers, budget.address)
+    _FLOWN.update({_task_key(t): rows for t, rows in zip(todo, outputs, strict=True)})
     grouped: dict[tuple[float, str], list[dict]] = {}
-    for task, rows in zip(tasks, outputs, strict=True):
-        grouped.setdefault((task.value, task.method), []).extend(rows)
+    for task in tasks:
+        grouped.setdefault((task.value, task.method), []).extend(_FLOWN[_task_key(task)])
     limit_s = cfg.slot.max_slots * cfg.slot.slot_s
     return [summarize(knob, v, m, rows, limit_s) for (v, m), rows in grouped.items()]
 
@@ -315,61 +334,20 @@ def number(text: str | None) -> float:
     return float(text)
 
 
-# ---------------------------------------------------------------- training logs
-
-
-def load_training_logs(train_dir: str | Path, methods: Sequence[str]) -> dict[str, dict]:
-    """Per-episode training logs ``<train_dir>/<method>.csv`` as numeric columns.
-
-    Each log gets an ``episode`` column (1-based; the log's own if it has one) and
-    ``episode_return`` (also read from a column named ``return``). Methods without a
-    log are left out.
-
-    Returns:
-        method -> {column: (N,) float array}.
-    """
-    logs: dict[str, dict] = {}
-    for method in methods:
-        path = Path(train_dir) / f"{method}.csv"
-        if not path.exists():
-            continue
-        rows = read_csv(path)
-        cols = {k: np.array([number(r.get(k)) for r in rows]) for k in (rows[0] if rows else {})}
-        if "episode_return" not in cols and "return" in cols:
-            cols["episode_return"] = cols["return"]
-        if "episode" not in cols:
-            cols["episode"] = np.arange(1, len(rows) + 1, dtype=float)
-        logs[method] = cols
-    return logs
-
-
-def curve_rows(logs: dict[str, dict], keys: Sequence[str], window: int) -> list[dict]:
-    """Long-form CSV rows: method, episode, each raw value, its smoothed mean and band."""
-    rows = []
-    for method, cols in logs.items():
-        smooth = {k: rolling(cols[k], window) for k in keys if k in cols}
-        for i, episode in enumerate(cols["episode"]):
-            row: dict[str, Any] = {"method": method, "episode": int(episode)}
-            for k, (mean, std) in smooth.items():
-                row.update({k: cols[k][i], f"{k}_smooth": mean[i], f"{k}_halfstd": std[i] / 2})
-            rows.append(row)
-    return rows
-
-
-def episodes_to_reach(values: np.ndarray, threshold: float, window: int) -> int | None:
-    """First 1-based episode at which the trailing mean reaches ``threshold`` (None: never)."""
-    mean, _ = rolling(values, window)
-    hits = np.flatnonzero(mean >= threshold)
-    return int(hits[0]) + 1 if hits.size else None
-
-
 # ---------------------------------------------------------------- one mission
 
 
 def showcase_flyer(cfg: Config, budget: Budget) -> tuple[Any, Any, Config]:
-    """(env, policy, cfg) of ``budget.showcase``, with the method's config overrides."""
+    """(env, policy, cfg) of ``budget.showcase``."""
     from skytwin.methods import get_method, load_policy, make_env
 
     method = get_method(budget.showcase)
-    cfg = method.config(cfg)
     return make_env(method, cfg), load_policy(method, cfg, budget.policy(method.name)), cfg
+
+
+def policies_in(folder: str | Path | None) -> dict[str, str]:
+    """``{method: folder/<method>.pt}`` for the learned methods whose file is there."""
+    if folder is None:
+        return {}
+    found = {m: Path(folder) / f"{m}.pt" for m in LEARNED_METHODS}
+    return {m: str(p) for m, p in found.items() if p.exists()}

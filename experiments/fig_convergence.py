@@ -19,16 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import (
-    LEARNED_METHODS,
-    Budget,
-    curve_rows,
-    episodes_to_reach,
-    load_training_logs,
-    out_dir,
-    rolling,
-    write_csv,
-)
+from experiments.common import LEARNED_METHODS, Budget, out_dir, rolling, write_csv
+from experiments.logs import curve_rows, episodes_to_reach, load_training_logs
 from skytwin.config import Config
 
 NAME = "fig_convergence"

@@ -15,14 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import (
-    LEARNED_METHODS,
-    Budget,
-    curve_rows,
-    load_training_logs,
-    out_dir,
-    write_csv,
-)
+from experiments.common import LEARNED_METHODS, Budget, out_dir, write_csv
+from experiments.logs import curve_rows, load_training_logs
 from skytwin.config import Config
 
 NAME = "fig_served_collisions"

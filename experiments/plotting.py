@@ -63,10 +63,13 @@ def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, t
         title: figure title.
     """
     fig, (ax_t, ax_c) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for method in _methods(rows):
+    methods = _methods(rows)
+    span = np.ptp([number(str(r[knob])) for r in rows]) or 1.0
+    for i, method in enumerate(methods):
         st = style(method)
         x, y, ci = _series(rows, knob, method, "mission_time_capped_s_mean")
-        ax_t.errorbar(x, y, yerr=np.nan_to_num(ci), capsize=3, ms=5, **st)
+        dodge = (i - (len(methods) - 1) / 2) * 0.01 * span  # keep equal points apart
+        ax_t.errorbar(x + dodge, y, yerr=np.nan_to_num(ci), capsize=3, ms=5, **st)
         x, rate, _ = _series(rows, knob, method, "completion_rate")
         ax_c.plot(x, 100 * rate, ms=5, **st)
     ax_t.set(xlabel=xlabel, ylabel="mission time [s] (failed = 600 s limit)")

@@ -80,26 +80,25 @@ def reproduce(
     retrain: bool = False,
     steps: int | None = None,
     echo=print,
-):
+) -> list[dict[str, Any]]:
     """Make every figure of ``names`` in turn (after retraining, with ``retrain``).
 
-    Yields each :func:`make_figure` result as it finishes, and keeps
-    ``<out>/reproduce_log.csv`` (figure, seconds, PNG) up to date.
+    Prints a line per figure as it finishes and keeps ``<out>/reproduce_log.csv``
+    (figure, seconds, PNG, and the whole run's seconds) up to date.
     """
     from experiments.common import write_csv
 
+    start = time.perf_counter()
     if retrain:
+        from experiments.retrain import retrain_all
+
         budget = retrain_all(budget, steps, echo)
-    log: list[dict] = []
+    made, log = [], []
     for name in names:
-        made = make_figure(name, out=out, budget=budget)
-        log.append(
-            {"figure": made["name"], "seconds": round(made["seconds"], 1), "png": made["png"]}
-        )
+        made.append(make_figure(name, out=out, budget=budget))
+        echo(f"{made[-1]['name']}: {made[-1]['seconds']:.0f} s")
+        log.append({"figure": made[-1]["name"], "seconds": round(made[-1]["seconds"], 1)})
+        log[-1]["png"] = Path(made[-1]["png"]).name
+        log[-1]["total_s"] = round(time.perf_counter() - start, 1)
         write_csv(log, out_dir(out) / "reproduce_log.csv")
-        yield made
-
-
-def retrain_all(budget: Budget, steps: int | None, echo=print) -> Budget:
-    """Train the four learned methods afresh; the budget then uses their policies and logs."""
-    raise NotImplementedError("--retrain waits for skytwin.training")
+    return made

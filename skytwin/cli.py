@@ -81,28 +81,40 @@ def _experiments():
     return registry
 
 
-def _budget(scenarios, points, backend, workers, address):
-    from experiments.common import Budget
+def _budget(scenarios, points, backend, workers, address, models=None, logs=None):
+    from experiments.common import TRAIN_DIR, Budget, policies_in
 
     try:
-        return Budget(scenarios, points, backend=backend, workers=workers, address=address)
+        return Budget(
+            scenarios,
+            points,
+            backend=backend,
+            workers=workers,
+            address=address,
+            policies=policies_in(models),
+            train_dir=logs or TRAIN_DIR,
+        )
     except ValueError as err:
         fail(str(err))
 
 
+_FIGURE_HELP = (
+    "sa_convergence, state, trajectory, convergence, served_collisions, datasize, users, "
+    "obstacles (a fig_ prefix is fine)"
+)
+
+
 @app.command()
 def figure(
-    name: str = typer.Argument(
-        ...,
-        help="sa_convergence, state, trajectory, convergence, "
-        "served_collisions, datasize, users, obstacles (a fig_ prefix is fine)",
-    ),
+    name: str = typer.Argument(..., help=_FIGURE_HELP),
     out: str = typer.Option("results/figures", help="output folder (PNG + CSV)"),
     scenarios: int = typer.Option(50, min=1, help="held-out scenarios per sweep point"),
     points: int = typer.Option(None, min=1, help="sweep points (default: the whole grid)"),
     backend: str = typer.Option("local", help="local (process pool) or ray"),
     workers: int = typer.Option(None, min=1, help="processes / local Ray CPUs (default: all)"),
     address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
+    models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
+    logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
     registry = _experiments()
@@ -110,9 +122,19 @@ def figure(
         key = registry.canonical(name)
     except KeyError as err:
         fail(str(err.args[0]))
-    budget = _budget(scenarios, points, backend, workers, address)
-    made = registry.make_figure(key, out=out, budget=budget)
+    budget = _budget(scenarios, points, backend, workers, address, models, logs)
+    made = _guard(registry.make_figure, key, out=out, budget=budget)
     typer.echo(f"{key}: wrote {made['png']} and its CSV in {made['seconds']:.0f} s")
+
+
+def _guard(fn, *args, **kwargs):
+    """Run an experiment call; a missing policy or log is a clear error, exit code 2."""
+    from skytwin.methods import MethodError
+
+    try:
+        return fn(*args, **kwargs)
+    except (MethodError, FileNotFoundError, RuntimeError) as err:
+        fail(str(err))
 
 
 @app.command()
@@ -126,19 +148,25 @@ def reproduce(
     points: int = typer.Option(None, min=1, help="sweep points (default: reproduce's budget)"),
     steps: int = typer.Option(None, min=1, help="with --retrain: env steps per method"),
     only: str = typer.Option(None, help="comma-separated figure names (default: all)"),
+    models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
+    logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
 ) -> None:
     """Rebuild every figure of the paper (from the shipped models, or --retrain)."""
+    import time
+
     registry = _experiments()
     names = [n.strip() for n in only.split(",")] if only else list(registry.FIGURES)
     try:
         names = [registry.canonical(n) for n in names]
     except KeyError as err:
         fail(str(err.args[0]))
-    budget = _budget(scenarios, points or registry.REPRODUCE_POINTS, backend, workers, address)
-    for made in registry.reproduce(
-        names, out, budget, retrain=retrain, steps=steps, echo=typer.echo
-    ):
-        typer.echo(f"{made['name']}: {made['png']} ({made['seconds']:.0f} s)")
+    points = points or registry.REPRODUCE_POINTS
+    budget = _budget(scenarios, points, backend, workers, address, models, logs)
+    start = time.perf_counter()
+    made = _guard(
+        registry.reproduce, names, out, budget, retrain=retrain, steps=steps, echo=typer.echo
+    )
+    typer.echo(f"reproduce: {len(made)} figures in {time.perf_counter() - start:.0f} s")
 
 
 def main() -> None:

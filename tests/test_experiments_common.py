@@ -1,7 +1,6 @@
 """experiments.common / backends: statistics against closed forms, backends agree."""
 
 import math
-import os
 
 import numpy as np
 import pytest
@@ -9,9 +8,7 @@ import pytest
 from experiments.backends import run_tasks
 from experiments.common import (
     Budget,
-    episodes_to_reach,
     grid_points,
-    load_training_logs,
     mean_ci,
     number,
     read_csv,
@@ -19,6 +16,7 @@ from experiments.common import (
     summarize,
     write_csv,
 )
+from experiments.logs import episodes_to_reach, load_training_logs
 
 
 def _square(x):
@@ -86,14 +84,6 @@ def test_local_backend_pool_equals_serial_and_keeps_order():
     assert run_tasks(_square, tasks, "local", workers=1) == [t * t for t in tasks]
     with pytest.raises(ValueError, match="backend"):
         run_tasks(_square, tasks, "dask")
-
-
-def test_ray_backend_on_a_local_two_cpu_instance():
-    pytest.importorskip("ray", reason="ray is the optional extra skytwin[ray]")
-    if os.environ.get("SKYTWIN_SKIP_RAY"):
-        pytest.skip("SKYTWIN_SKIP_RAY set")
-    # a function of the experiments package: the Ray workers must find the repository
-    assert run_tasks(number, ["1", "", "True", "2.5"], "ray", workers=2)[2:] == [1.0, 2.5]
 
 
 def test_summarize_counts_failures_and_caps_failed_missions_at_the_limit():

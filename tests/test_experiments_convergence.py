@@ -65,3 +65,37 @@ def test_missing_logs_and_unknown_figures_are_clear_errors(tmp_path):
     with pytest.raises(KeyError, match="known: sa_convergence"):
         canonical("fig_nonsense")
     assert canonical("fig_served-collisions") == "served_collisions"
+
+
+def test_cli_figure_and_reproduce_from_given_logs(tmp_path):
+    from typer.testing import CliRunner
+
+    from skytwin.cli import app
+
+    _logs(tmp_path / "train", episodes=30)
+    runner = CliRunner()
+    args = ["--logs", str(tmp_path / "train"), "--out", str(tmp_path / "fig")]
+    res = runner.invoke(app, ["figure", "fig_convergence", *args])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "fig" / "fig_convergence.png").exists()
+    res = runner.invoke(app, ["reproduce", "--only", "convergence,served_collisions", *args])
+    assert res.exit_code == 0, res.output
+    log = read_csv(tmp_path / "fig" / "reproduce_log.csv")
+    assert [r["figure"] for r in log] == ["convergence", "served_collisions"]
+    assert number(log[-1]["total_s"]) >= number(log[0]["seconds"])
+
+
+def test_cli_bad_input_exits_2_with_a_message(tmp_path):
+    from typer.testing import CliRunner
+
+    from skytwin.cli import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["figure", "nonsense"])
+    assert res.exit_code == 2 and "unknown figure" in res.output
+    res = runner.invoke(
+        app, ["figure", "convergence", "--logs", str(tmp_path), "--out", str(tmp_path)]
+    )
+    assert res.exit_code == 2 and "no training log" in res.output
+    res = runner.invoke(app, ["reproduce", "--backend", "spark", "--only", "convergence"])
+    assert res.exit_code == 2 and "backend" in res.output

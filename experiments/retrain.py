@@ -1,0 +1,72 @@
+"""``skytwin reproduce --retrain``: train the four learned methods afresh, then plot.
+
+Each method trains as its shipped policy was trained (the ``run`` record in
+``models/<method>.json``: steps, seed, preset, update frequency, ...; the defaults of
+:class:`skytwin.training.RunSpec` where there is no record), ``steps`` overriding the
+length. Runs go to ``runs/reproduce/<method>/`` and train in parallel on the budget's
+backend (one method per worker, one torch thread each); a run folder that already
+holds a checkpoint is resumed, so an interrupted ``--retrain`` picks up where it
+stopped. The figures then use the new ``policy.pt`` files and ``train.csv`` logs
+(copied to ``runs/reproduce/logs/<method>.csv``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from experiments.backends import run_tasks
+from experiments.common import LEARNED_METHODS, REPO_ROOT, Budget
+
+RUNS_DIR = REPO_ROOT / "runs" / "reproduce"
+MODELS_DIR = REPO_ROOT / "models"
+
+
+def shipped_spec(method: str, steps: int | None = None) -> Any:
+    """The :class:`skytwin.training.RunSpec` the shipped ``models/<method>.json`` records."""
+    from skytwin.training import RunSpec
+
+    path = MODELS_DIR / f"{method}.json"
+    known = {f.name for f in dataclasses.fields(RunSpec)}
+    run = json.loads(path.read_text(encoding="utf-8")).get("run", {}) if path.exists() else {}
+    spec = RunSpec(**{k: v for k, v in run.items() if k in known})
+    return replace(spec, steps=steps) if steps else spec
+
+
+def _train_one(task: tuple[str, int | None, str]) -> dict:
+    from skytwin.methods import get_method
+    from skytwin.training import train_method
+
+    method, steps, root = task
+    out = Path(root) / method
+    resume = (out / "checkpoint.pt").exists()
+    return train_method(get_method(method), shipped_spec(method, steps), out, resume=resume)
+
+
+def retrain_all(
+    budget: Budget, steps: int | None = None, echo=print, runs_dir: Path = RUNS_DIR
+) -> Budget:
+    """Train every learned method; the budget with their new policies and logs.
+
+    Args:
+        budget: the figures' budget (its backend and workers also run the training).
+        steps: env steps per method (None: as shipped).
+        echo: progress printer.
+        runs_dir: where the runs go.
+    """
+    echo(f"training {', '.join(LEARNED_METHODS)} into {runs_dir} (steps: {steps or 'as shipped'})")
+    tasks = [(m, steps, str(runs_dir)) for m in LEARNED_METHODS]
+    records = run_tasks(_train_one, tasks, budget.backend, budget.workers, budget.address)
+    logs = runs_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    for method, record in zip(LEARNED_METHODS, records, strict=True):
+        shutil.copyfile(runs_dir / method / "train.csv", logs / f"{method}.csv")
+        echo(
+            f"trained {method}: {record['episodes']} episodes, {record['wall_time_s'] / 60:.1f} min"
+        )
+    policies = {m: r["policy"] for m, r in zip(LEARNED_METHODS, records, strict=True)}
+    return replace(budget, policies={**budget.policies, **policies}, train_dir=logs)
