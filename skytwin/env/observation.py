@@ -18,8 +18,9 @@ Choice where DESIGN.md is silent: the paper draws the UAV circle with the value
 ``z``; we scale it by ``z_max`` so that it lies in [0, 1] like the other entries.
 
 Speed: each GU's APF patch is computed once per episode (:meth:`ObservationBuilder.reset`),
-the APF base is rebuilt only when the set of served GUs changes, and the disks are
-written into a small window around the UAV.
+the APF base is rebuilt only when the set of served GUs changes, and each step is one
+compiled (numba) pass: copy the bases, then draw the disks in a small window around
+the UAV.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from skytwin.config import Config
 
@@ -154,7 +156,7 @@ class ObservationBuilder:
         self.grid = CellGrid(cfg)
         self.tan_com = math.tan(cfg.radio.beta_com_rad)
         self.tan_sen = math.tan(cfg.radio.beta_sen_rad)
-        self.inv_height = np.float32(1.0 / cfg.area.height_m)
+        self.inv_height = 1.0 / cfg.area.height_m
         self.inv_z_max = 1.0 / cfg.uav.z_max_m
         self._patches: list = []
         self._served_key = b""
@@ -194,29 +196,38 @@ class ObservationBuilder:
         """
         if served.tobytes() != self._served_key:
             self._set_served(served)
-        x, y, z = (float(v) for v in position_m)
+        x, y, z = np.asarray(position_m, dtype=float).tolist()
         r_com, r_sen = z * self.tan_com, z * self.tan_sen
-        win = self.grid.window(x, y, max(r_com, r_sen))
-        d2 = self.grid.squared_distances_m2(win, x, y)
-        value = z * self.inv_z_max
+        wx, wy = self.grid.window(x, y, max(r_com, r_sen))
         obs = np.empty((2, *self.shape), dtype=np.float32)
-        self._fill_s1(obs[0], win, d2 <= r_com * r_com, value)
-        self._fill_s2(obs[1], height_m, win, d2 <= r_sen * r_sen, value)
+        _fill_state(
+            obs, self._base, self._base_clipped, height_m, self.grid.xs, self.grid.ys,
+            (wx.start, wx.stop, wy.start, wy.stop),
+            (x, y, r_com * r_com, r_sen * r_sen, z * self.inv_z_max, self.inv_height),
+            self._clip_s2,
+        )  # fmt: skip
         return obs
 
-    def _fill_s1(self, out: np.ndarray, win: _Window, disk: np.ndarray, value: float) -> None:
-        """S1 = clip(APF + value on the communication disk)."""
-        out[...] = self._base_clipped
-        sub = self._base[win] + value * disk
-        out[win] = np.minimum(np.maximum(sub, -1.0, out=sub), 1.0, out=sub)
 
-    def _fill_s2(
-        self, out: np.ndarray, height_m: np.ndarray, win: _Window, disk: np.ndarray, value: float
-    ) -> None:
-        """S2 = heights / area height, and value on the sensing disk where no building."""
-        out[...] = height_m
-        out *= self.inv_height
-        if self._clip_s2:
-            np.minimum(out, 1.0, out=out)  # heights are never negative
-        sub = out[win]
-        sub[disk & (height_m[win] <= 0.0)] = value
+@njit(cache=True)
+def _fill_state(obs, base, base_clipped, height, xs, ys, window, params, clip_s2):  # noqa: D103
+    # One compiled pass (numpy's per-call overhead dominated the windowed version):
+    # S1 = clip(APF) everywhere, then clip(APF + value) on the communication disk;
+    # S2 = height / area height (capped at 1 if needed), then value on the free cells of
+    # the sensing disk. Disk membership: squared centre distance <= radius^2.
+    i0, i1, j0, j1 = window
+    x, y, r_com2, r_sen2, value, inv_height = params
+    m, n = base.shape
+    for i in range(m):
+        for j in range(n):
+            obs[0, i, j] = base_clipped[i, j]
+            h = height[i, j] * inv_height
+            obs[1, i, j] = min(h, 1.0) if clip_s2 else h
+    for i in range(i0, i1):
+        dx2 = (xs[i] - x) ** 2
+        for j in range(j0, j1):
+            d2 = dx2 + (ys[j] - y) ** 2
+            if d2 <= r_com2:
+                obs[0, i, j] = min(max(base[i, j] + value, -1.0), 1.0)
+            if d2 <= r_sen2 and height[i, j] <= 0.0:
+                obs[1, i, j] = value
