@@ -66,6 +66,149 @@ def schedule(
     typer.echo(f"cost: {res.cost_m:.1f} m\ntime: {1e3 * seconds:.2f} ms")
 
 
+_METHOD_HELP = (
+    "method: dt-td3, td3, dt-ddpg, ddpg, planner-oracle, planner-twin, dt-td3-ego, td3-ego"
+)
+
+
+def _method_or_fail(name: str):
+    from skytwin.methods import MethodError, get_method
+
+    try:
+        return get_method(name)
+    except MethodError as err:
+        fail(str(err))
+
+
+@app.command()
+def train(
+    method: str = typer.Option("dt-td3", help="dt-td3, td3, dt-ddpg, ddpg, dt-td3-ego, td3-ego"),
+    preset: str = typer.Option(None, help="network preset (default: compact, mlp for *-ego)"),
+    steps: int = typer.Option(100_000, min=1, help="environment steps in total"),
+    seed: int = typer.Option(0, help="training seed (agent, env rng, scenes)"),
+    out: str = typer.Option(None, help="run folder (default runs/<method>)"),
+    resume: bool = typer.Option(False, help="continue the run in --out from its checkpoint"),
+    train_freq: int = typer.Option(1, min=1, help="env steps per gradient update"),
+    buffer_size: int = typer.Option(None, min=1, help="replay capacity (default 300 000)"),
+    learning_starts: int = typer.Option(None, min=0, help="random steps first (default 5000)"),
+    batch_size: int = typer.Option(None, min=1, help="mini-batch (default 256)"),
+    max_minutes: float = typer.Option(None, min=0.0, help="stop cleanly after this wall time"),
+    eval_every: int = typer.Option(20, min=1, help="episodes between evaluations"),
+    checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
+    threads: int = typer.Option(1, min=1, help="torch threads"),
+    config: str = typer.Option(None, help="TOML config file (default: the paper's values)"),
+) -> None:
+    """Train a learned method on freshly generated cities; writes policy.pt and policy.json."""
+    from skytwin.config import ConfigError, load_config
+    from skytwin.training import RunSpec, TrainingError, train_method
+
+    m = _method_or_fail(method)
+    if not m.learned:
+        fail(f"method {method!r} is a planner; it needs no training")
+    spec = RunSpec(
+        steps=steps,
+        seed=seed,
+        preset=preset or m.preset,
+        train_freq=train_freq,
+        buffer_size=buffer_size,
+        learning_starts=learning_starts,
+        batch_size=batch_size,
+        max_minutes=max_minutes,
+        eval_every=eval_every,
+        checkpoint_every=checkpoint_every,
+        threads=threads,
+    )
+    try:
+        cfg = load_config(config)
+        record = train_method(m, spec, out or f"runs/{m.name}", resume=resume, cfg=cfg)
+    except (TrainingError, ConfigError, ValueError, OSError) as err:
+        fail(str(err))
+    typer.echo(
+        f"trained {m.name}: {record['steps']} steps, {record['episodes']} episodes, "
+        f"{record['wall_time_s'] / 60:.1f} min; policy {record['policy']}"
+    )
+
+
+def _print_eval(result: dict) -> None:
+    agg = result["aggregate"]
+    time_text = (
+        f"{agg['mission_time_s_mean']:.1f} s" if agg["mission_time_s_mean"] is not None else "-"
+    )
+    typer.echo(
+        f"{result['method']}: {agg['missions']} missions, completion {agg['completion_rate']:.0%}, "
+        f"crash-free {agg['crash_free_rate']:.0%}, mission time {time_text}, "
+        f"served {agg['served_mean']:.2f}, averted {agg['averted_mean']:.2f}, "
+        f"crashes {agg['crashes_total']}, path {agg['path_length_m_mean']:.0f} m"
+        + (
+            f", lower bound {agg['lower_bound_s_mean']:.1f} s"
+            if "lower_bound_s_mean" in agg
+            else ""
+        )
+    )
+
+
+@app.command()
+def evaluate(
+    method: str = typer.Option(..., help=_METHOD_HELP),
+    policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
+    seeds: str = typer.Option("0:100", help="held-out scenarios A:B (city seed 10**6 + i)"),
+    users: int = typer.Option(None, help="GUs K (default 10)"),
+    buildings: int = typer.Option(None, help="number of buildings (default 8)"),
+    obstacle_ratio: float = typer.Option(None, help="building volume ratio instead"),
+    data_mbit: float = typer.Option(None, help="data per GU [Mbit] (default 10)"),
+    workers: int = typer.Option(None, min=1, help="processes (default: all cores)"),
+    json_path: str = typer.Option(None, "--json", help="write the full result here"),
+    per_scenario: bool = typer.Option(False, help="print one line per scenario"),
+    lower_bound: bool = typer.Option(None, help="add the mission-time lower bound (planners: on)"),
+) -> None:
+    """Fly deterministic missions on held-out cities; per-scenario and aggregate metrics."""
+    import json
+    from pathlib import Path
+
+    from skytwin.config import ConfigError
+    from skytwin.evaluate import evaluate as run_evaluation
+    from skytwin.evaluate import parse_seeds, scenario_config
+    from skytwin.methods import MethodError
+    from skytwin.world.city import SceneGenerationError
+
+    m = _method_or_fail(method)
+    try:
+        indices = parse_seeds(seeds)
+        cfg = scenario_config(None, users, buildings, obstacle_ratio, data_mbit)
+        result = run_evaluation(m, cfg, indices, policy, workers, lower_bound)
+    except (MethodError, SceneGenerationError, ConfigError, ValueError) as err:
+        fail(str(err))
+    if per_scenario:
+        for row in result["scenarios"]:
+            typer.echo(json.dumps(row))
+    _print_eval(result)
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+
+
+@app.command()
+def mission(
+    method: str = typer.Option("dt-td3", help=_METHOD_HELP),
+    seed: int = typer.Option(0, help="city index (city seed 2 * 10**6 + seed)"),
+    out: str = typer.Option("results/mission", help="output folder"),
+    animate: bool = typer.Option(False, help="also write mission.gif"),
+    policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
+) -> None:
+    """Fly one DT-assisted mission in a fresh city; pictures and metrics.json in --out."""
+    from skytwin.methods import MethodError
+    from skytwin.mission import run_mission
+    from skytwin.world.city import SceneGenerationError
+
+    m = _method_or_fail(method)
+    try:
+        result = run_mission(m, seed, out, animate, policy)
+    except (MethodError, SceneGenerationError, ValueError) as err:
+        fail(str(err))
+    typer.echo(result["summary"])
+    typer.echo(f"wrote {', '.join(result['files'])} in {out}")
+
+
 def _experiments():
     """The figure registry; ``experiments/`` lives beside the package, outside it."""
     import sys

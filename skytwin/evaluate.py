@@ -1,0 +1,262 @@
+"""Deterministic missions on held-out cities, per scenario and in aggregate.
+
+Held-out scenarios: scenario ``i`` is the city and GUs of
+``scene_from_seed(cfg, HELDOUT_SEED_BASE + i)`` (``HELDOUT_SEED_BASE = 10**6``), for i in
+the ``--seeds A:B`` range (default 0:100). Training never uses these: the env draws
+its training scenes from its own ``np_random`` stream (seeded by the training seed),
+never through ``scene_from_seed``, so the held-out cities are unseen (a collision of a
+training draw with one of these 100 cities has probability zero in practice).
+The episode itself (fading draws) is seeded with the same scenario seed, so a scenario
+flies the same way every time.
+
+Scenarios are flown in parallel over the machine's cores (``concurrent.futures`` with
+spawned worker processes, each loading the policy once and using one torch thread).
+
+Per scenario: the env's final episode metrics (``completed`` = all GUs served and no
+crash, ``mission_time_s`` for completed missions, ``gus_served``, ``averted_collisions``,
+``crashes``, ``path_length_m``, ``slots``, ``episode_return``). Aggregate: see
+:func:`aggregate`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skytwin.config import Config, from_dict, to_dict
+from skytwin.methods import Method, get_method, load_policy, make_env
+from skytwin.world.city import scene_from_seed
+
+HELDOUT_SEED_BASE = 10**6
+METRIC_KEYS = (
+    "episode_return",
+    "slots",
+    "mission_time_s",
+    "gus_served",
+    "averted_collisions",
+    "crashes",
+    "path_length_m",
+    "completed",
+)
+
+
+def parse_seeds(text: str) -> range:
+    """``"A:B"`` -> range(A, B) of scenario indices (``"7"`` means 7:8).
+
+    Raises:
+        ValueError: unless 0 <= A < B are integers.
+    """
+    parts = text.split(":")
+    try:
+        lo, hi = (int(parts[0]), int(parts[0]) + 1) if len(parts) == 1 else map(int, parts)
+    except ValueError:
+        raise ValueError(f"--seeds {text!r} must be A:B with integers 0 <= A < B") from None
+    if len(parts) > 2 or not 0 <= lo < hi:
+        raise ValueError(f"--seeds {text!r} must be A:B with integers 0 <= A < B")
+    return range(lo, hi)
+
+
+def scenario_config(
+    cfg: Config | None = None,
+    users: int | None = None,
+    buildings: int | None = None,
+    obstacle_ratio: float | None = None,
+    data_mbit: float | None = None,
+) -> Config:
+    """``cfg`` (default: the paper's) with the scenario knobs that are given replaced.
+
+    Raises:
+        ValueError: both ``buildings`` and ``obstacle_ratio`` given; ConfigError for an
+            out-of-range value.
+    """
+    if buildings is not None and obstacle_ratio is not None:
+        raise ValueError("give --buildings or --obstacle-ratio, not both")
+    changes: dict[str, Any] = {}
+    if users is not None:
+        changes["mission.n_users"] = users
+    if data_mbit is not None:
+        changes["mission.data_mbit"] = data_mbit
+    if buildings is not None:
+        changes.update({"city.n_buildings": buildings, "city.obstacle_ratio": None})
+    if obstacle_ratio is not None:
+        changes["city.obstacle_ratio"] = obstacle_ratio
+    cfg = cfg or Config()
+    return cfg.override(changes) if changes else cfg
+
+
+def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None) -> dict:
+    """Fly one deterministic episode of ``policy`` on ``scene``; the final metrics.
+
+    Args:
+        env: a ``skytwin/Lawn-v0`` env.
+        policy: a :class:`skytwin.methods.Policy`.
+        scene: the city and GUs to fly.
+        seed: the episode seed (fading draws).
+        on_step: optional callback ``on_step(env)`` after reset and after every slot.
+
+    Returns:
+        The final ``info``'s episode metrics (``METRIC_KEYS``) as plain Python values.
+    """
+    obs, info = env.reset(seed=seed, options={"scene": scene})
+    policy.reset(env)
+    if on_step:
+        on_step(env)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, env))
+        done = terminated or truncated
+        if on_step:
+            on_step(env)
+    return {key: _plain(info.get(key)) for key in METRIC_KEYS}
+
+
+def _plain(value: Any) -> Any:
+    """Convert numpy scalars to Python and nan to None (JSON-friendly)."""
+    if isinstance(value, (np.generic,)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class _Flyer:
+    """An env and a policy for one method, reused across scenarios."""
+
+    def __init__(self, method: Method, cfg: Config, policy_path: str | None, bound: bool) -> None:
+        self.cfg, self.bound = cfg, bound
+        self.env = make_env(method, cfg)
+        self.policy = load_policy(method, cfg, policy_path)
+
+    def __call__(self, index: int) -> dict:
+        seed = HELDOUT_SEED_BASE + index
+        scene = scene_from_seed(self.cfg, seed)
+        row = {"scenario": index, "seed": seed}
+        row.update(fly(self.env, self.policy, scene, seed=seed))
+        if self.bound:
+            from skytwin.planning import mission_time_lower_bound_s
+
+            row["lower_bound_s"] = float(mission_time_lower_bound_s(scene, self.cfg))
+        return row
+
+
+_WORKER: _Flyer | None = None
+
+
+def _init_worker(name: str, cfg_tree: dict, policy_path: str | None, bound: bool) -> None:
+    global _WORKER
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER = _Flyer(get_method(name), from_dict(cfg_tree), policy_path, bound)
+
+
+def _run_worker(index: int) -> dict:
+    assert _WORKER is not None, "worker not initialised"
+    return _WORKER(index)
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def aggregate(rows: Sequence[dict]) -> dict:
+    """Summary of per-scenario rows.
+
+    Returns:
+        ``completion_rate`` (share completed), ``crash_free_rate`` (share with no crash),
+        ``mission_time_s_mean`` (over completed missions; None if none), ``served_mean``,
+        ``averted_mean``, ``crashes_total``, ``path_length_m_mean``, ``slots_mean``,
+        ``return_mean``, ``missions`` and, when rows carry it, ``lower_bound_s_mean``.
+    """
+    done = [r for r in rows if r["completed"]]
+    extra = {}
+    if rows and all("lower_bound_s" in r for r in rows):
+        extra["lower_bound_s_mean"] = _mean([r["lower_bound_s"] for r in rows])
+    return extra | {
+        "completion_rate": len(done) / len(rows) if rows else 0.0,
+        "crash_free_rate": _mean([float(r["crashes"] == 0) for r in rows]),
+        "mission_time_s_mean": _mean([r["mission_time_s"] for r in done]),
+        "served_mean": _mean([r["gus_served"] for r in rows]),
+        "averted_mean": _mean([r["averted_collisions"] for r in rows]),
+        "crashes_total": int(sum(r["crashes"] for r in rows)),
+        "path_length_m_mean": _mean([r["path_length_m"] for r in rows]),
+        "slots_mean": _mean([r["slots"] for r in rows]),
+        "return_mean": _mean([r["episode_return"] for r in rows]),
+        "missions": len(rows),
+    }
+
+
+def check_scenarios(cfg: Config, indices: Sequence[int]) -> None:
+    """Generate the first held-out scene up front, so an impossible request fails fast.
+
+    Raises:
+        SceneGenerationError: the city or GUs cannot be generated.
+    """
+    scene_from_seed(cfg, HELDOUT_SEED_BASE + indices[0])
+
+
+def evaluate(
+    method: str | Method,
+    cfg: Config | None = None,
+    indices: Sequence[int] = range(100),
+    policy_path: str | Path | None = None,
+    workers: int | None = None,
+    lower_bound: bool | None = None,
+) -> dict:
+    """Fly ``method`` deterministically on held-out scenarios ``indices``.
+
+    Args:
+        method: a method name or registry entry.
+        cfg: the scenario config (default: the paper's).
+        indices: scenario indices; scenario i is ``scene_from_seed(cfg, 10**6 + i)``.
+        policy_path: policy file of a learned method (default ``models/<name>.pt``).
+        workers: processes (default: the machine's cores, at most one per scenario);
+            1 flies in this process.
+        lower_bound: add each scenario's mission-time lower bound ``lower_bound_s``
+            (``skytwin.planning``); None: for planners only (it costs about a second).
+
+    Returns:
+        ``{"method", "policy", "config", "aggregate", "scenarios"}``, scenarios in order.
+
+    Raises:
+        MethodError, SceneGenerationError: unknown method, missing policy, impossible city.
+    """
+    method = get_method(method) if isinstance(method, str) else method
+    cfg = cfg or Config()
+    indices = list(indices)
+    check_scenarios(cfg, indices)
+    path = str(policy_path) if policy_path else None
+    if method.learned:
+        path = str(policy_path or method.default_policy_path)
+        load_policy(method, cfg, path)  # fail fast on a missing or bad file
+    bound = (not method.learned) if lower_bound is None else lower_bound
+    rows = _fly_all(method, cfg, indices, path, workers, bound)
+    return {
+        "method": method.name,
+        "policy": path,
+        "config": to_dict(cfg),
+        "aggregate": aggregate(rows),
+        "scenarios": rows,
+    }
+
+
+def _fly_all(method: Method, cfg: Config, indices: list, path, workers, bound: bool) -> list:
+    workers = min(workers or os.cpu_count() or 1, len(indices))
+    if workers <= 1:
+        flyer = _Flyer(method, cfg, path, bound)
+        return [flyer(i) for i in indices]
+    with ProcessPoolExecutor(
+        workers,
+        mp_context=get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(method.name, to_dict(cfg), path, bound),
+    ) as pool:
+        return list(pool.map(_run_worker, indices))

@@ -1,0 +1,270 @@
+"""The methods of the paper's comparison and the planners, by name (DESIGN.md section 5).
+
+A *method* is a way to fly: a learned agent (TD3 or DDPG) with a shield mode, or a
+classical planner. Every method is used through the same :class:`Policy` interface,
+``reset(env)`` then ``act(obs, env) -> action`` each slot, so evaluation and the
+mission command treat them alike.
+
+=================  ==========  ========  ===============================================
+name               kind        shield    what it is
+=================  ==========  ========  ===============================================
+``dt-td3``         learned     twin      the paper's DT-assisted SATD3TD (the proposal)
+``td3``            learned     snapshot  SATD3TD without DT
+``dt-ddpg``        learned     twin      DT-assisted SADDPG (TD3 with one critic, ...)
+``ddpg``           learned     snapshot  SADDPG without DT
+``planner-oracle`` planner     twin      full-knowledge reference (reads the true city)
+``planner-twin``   planner     twin      replans on the twin map (classical baseline)
+``dt-td3-ego``     learned     twin      dt-td3 on an egocentric vector state (ours)
+``td3-ego``        learned     snapshot  td3 on the same vector state (ours)
+=================  ==========  ========  ===============================================
+
+The ``*-ego`` methods are our documented change, not the paper's: the same world,
+shield, schedule and reward, but the state is the short vector of
+:mod:`skytwin.ego_state` read by the ``mlp`` preset, because the paper's conv state
+trains too slowly on this project's 2-core CPU (see that module).
+
+With DT the shield and the state use the twin map (``twin``); without DT only the most
+recent sensing (``snapshot``). A learned method's shipped policy lies in
+``models/<name>.pt`` at the repository root.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from skytwin.config import Config
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+MODELS_DIR = REPO_ROOT / "models"
+
+
+class MethodError(ValueError):
+    """An unknown method name, or a policy file that is missing or unusable."""
+
+
+class Policy(Protocol):
+    """What flies a mission: reset once per episode, then one action per slot."""
+
+    def reset(self, env: Any) -> None:
+        """Prepare for a new episode of ``env`` (called right after ``env.reset``)."""
+
+    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
+        """(3,) action in [-1, 1] for observation ``obs`` (2, m, n) of ``env``."""
+
+
+@dataclass(frozen=True)
+class Method:
+    """One entry of the registry.
+
+    Attributes:
+        name: the method's name on the command line.
+        kind: ``"learned"`` or ``"planner"``.
+        shield: the env's shield mode: ``twin``, ``snapshot`` or ``strict``.
+        algo: ``"td3"`` or ``"ddpg"`` for learned methods, else None.
+        planner: the planner's name for ``skytwin.planning.make_planner``, else None.
+        description: one line for help texts.
+        state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
+            vector of :mod:`skytwin.ego_state`, our change for the CPU budget).
+        preset: the network preset it trains with by default.
+    """
+
+    name: str
+    kind: str
+    shield: str
+    algo: str | None
+    planner: str | None
+    description: str
+    state: str = "maps"
+    preset: str = "compact"
+
+    @property
+    def learned(self) -> bool:
+        """True for a trained agent (needs a policy file)."""
+        return self.kind == "learned"
+
+    @property
+    def default_policy_path(self) -> Path:
+        """``models/<name>.pt`` at the repository root (learned methods only)."""
+        return MODELS_DIR / f"{self.name}.pt"
+
+    def config(self, cfg: Config) -> Config:
+        """The config the method flies with: ``cfg`` itself (no method changes the world)."""
+        return cfg
+
+    @property
+    def faithful(self) -> bool:
+        """True for the paper's four methods (the paper's state and networks)."""
+        return self.learned and self.state == "maps"
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("dt-td3", "learned", "twin", "td3", None, "DT-assisted TD3 (the paper's proposal)"),
+        Method("td3", "learned", "snapshot", "td3", None, "TD3 without DT (snapshot shield)"),
+        Method("dt-ddpg", "learned", "twin", "ddpg", None, "DT-assisted DDPG"),
+        Method("ddpg", "learned", "snapshot", "ddpg", None, "DDPG without DT (snapshot shield)"),
+        Method(
+            "planner-oracle", "planner", "twin", None, "planner-oracle", "full-knowledge planner"
+        ),
+        Method("planner-twin", "planner", "twin", None, "planner-twin", "twin-map replanner"),
+        Method(
+            "dt-td3-ego",
+            "learned",
+            "twin",
+            "td3",
+            None,
+            "dt-td3 on the egocentric vector state (our change)",
+            "ego",
+            "mlp",
+        ),
+        Method(
+            "td3-ego",
+            "learned",
+            "snapshot",
+            "td3",
+            None,
+            "td3 on the egocentric vector state (our change)",
+            "ego",
+            "mlp",
+        ),
+    )
+}
+LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
+
+
+def get_method(name: str) -> Method:
+    """The registry entry for ``name``.
+
+    Raises:
+        MethodError: for an unknown name; the message lists the known ones.
+    """
+    if name not in METHODS:
+        raise MethodError(f"unknown method {name!r}; known: {', '.join(METHODS)}")
+    return METHODS[name]
+
+
+def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
+    """A ``skytwin/Lawn-v0`` env in the method's shield mode, on config ``cfg``."""
+    import gymnasium
+
+    import skytwin.env  # noqa: F401  (registers skytwin/Lawn-v0)
+
+    env = gymnasium.make("skytwin/Lawn-v0", shield=method.shield, config=cfg, **kwargs)
+    if method.state == "ego":
+        from skytwin.ego_state import EgoObservation
+
+        env = EgoObservation(env)
+    return env
+
+
+def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> Policy:
+    """The policy that flies ``method``: a trained agent or a planner.
+
+    Args:
+        method: the registry entry.
+        cfg: the scenario config (planners read it).
+        path: policy file for a learned method; default ``models/<name>.pt``.
+
+    Raises:
+        MethodError: the policy file is missing or unusable, or the planners are absent.
+    """
+    if not method.learned:
+        return _make_planner(method, cfg)
+    return load_agent_policy(Path(path) if path else method.default_policy_path)
+
+
+def _make_planner(method: Method, cfg: Config) -> Policy:
+    try:
+        from skytwin.planning import make_planner
+    except ImportError as exc:
+        raise MethodError(f"method {method.name!r} needs skytwin.planning: {exc}") from exc
+    return make_planner(method.planner, cfg)
+
+
+POLICY_KIND = "skytwin.Policy"
+
+
+class AgentPolicy:
+    """A trained actor as a :class:`Policy`: deterministic actions pi(s), no noise.
+
+    Args:
+        stem: the parameter-free input preprocessing (pooling or identity).
+        actor: the actor network (stem(observations) -> actions (B, A) in [-1, 1]).
+        obs_shape: the observation shape it was trained on.
+        meta: what the policy file says about its training.
+    """
+
+    def __init__(self, stem: Any, actor: Any, obs_shape: tuple[int, ...], meta: dict) -> None:
+        self.stem, self.actor = stem, actor
+        self.obs_shape = tuple(obs_shape)
+        self.meta = meta
+
+    def reset(self, env: Any) -> None:
+        """Nothing to reset: the policy is memoryless."""
+
+    def act(self, obs: np.ndarray, env: Any = None) -> np.ndarray:
+        """(A,) float32 action in [-1, 1] for one observation of ``obs_shape``."""
+        import torch
+
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape != self.obs_shape:
+            raise MethodError(f"observation shape {obs.shape} != policy's {self.obs_shape}")
+        training = self.actor.training
+        self.actor.eval()
+        with torch.no_grad():
+            action = self.actor(self.stem(torch.from_numpy(obs)[None]))[0]
+        self.actor.train(training)
+        return action.numpy().astype(np.float32)
+
+
+def save_policy(agent: Any, path: str | Path, meta: dict) -> Path:
+    """Write the deployable part of a trained agent: its actor weights and ``meta``.
+
+    Args:
+        agent: a ``skytwin.agents.td3.TD3Agent``.
+        path: the ``.pt`` file (written atomically).
+        meta: plain values (config, seed, steps, ...), kept in the file.
+    """
+    from skytwin.agents.checkpoint import save_checkpoint
+
+    actor = {k: v.detach().cpu() for k, v in agent.actor.state_dict().items()}
+    state = {
+        "kind": POLICY_KIND,
+        "preset": agent.preset,
+        "obs_shape": list(agent.obs_space.shape),
+        "action_dim": agent.action_dim,
+        "actor": actor,
+        "meta": meta,
+    }
+    return save_checkpoint(path, state)
+
+
+def load_agent_policy(path: str | Path) -> AgentPolicy:
+    """Rebuild the deterministic policy of a file written by :func:`save_policy`.
+
+    Raises:
+        MethodError: the file is missing, corrupt or not a policy file.
+    """
+    import torch
+    from gymnasium import spaces
+
+    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
+    from skytwin.agents.networks import make_networks
+
+    try:
+        state = load_checkpoint(path, required=("kind", "actor", "preset", "obs_shape"))
+    except CheckpointError as err:
+        raise MethodError(f"policy file {str(path)!r}: {err.problem}") from err
+    if state["kind"] != POLICY_KIND:
+        raise MethodError(f"policy file {str(path)!r} holds {state['kind']!r}, not a policy")
+    obs_space = spaces.Box(-1.0, 1.0, tuple(state["obs_shape"]), np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (int(state["action_dim"]),), np.float32)
+    with torch.random.fork_rng(devices=[]):
+        nets = make_networks(state["preset"], obs_space, act_space, n_critics=1)
+    nets.actor.load_state_dict(state["actor"])
+    return AgentPolicy(nets.stem, nets.actor.eval(), obs_space.shape, state.get("meta", {}))

@@ -1,0 +1,148 @@
+"""The main job: one DT-assisted mission in a fresh city, with pictures and metrics.
+
+The city of ``--seed S`` is ``scene_from_seed(cfg, MISSION_SEED_BASE + S)`` with
+``MISSION_SEED_BASE = 2 * 10**6``: neither a training city (training draws from the
+env's own rng stream) nor one of the evaluation cities (``10**6 + i``, i < 10**6).
+
+Writes into the output folder:
+
+- ``trajectory_2d.png``: buildings (with heights), GUs with their schedule numbers
+  (red once served), the path, the completion point;
+- ``trajectory_3d.png``: the same in 3-D;
+- ``twin_map.png``: the true height map beside what the twin learned;
+- ``metrics.json``: the episode metrics, the method, the seed, the schedule and the files;
+- with ``animate``: ``mission.gif``, the flight with the twin map filling in.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skytwin.config import Config
+from skytwin.evaluate import fly
+from skytwin.methods import Method, get_method, load_policy, make_env
+from skytwin.world.city import scene_from_seed
+
+MISSION_SEED_BASE = 2 * 10**6
+
+
+class _Recorder:
+    """Keeps the twin mask after every slot (for the GIF)."""
+
+    def __init__(self, keep_frames: bool) -> None:
+        self.keep_frames = keep_frames
+        self.frames: list[np.ndarray] = []
+
+    def __call__(self, env: Any) -> None:
+        if self.keep_frames:
+            self.frames.append(np.array(env.unwrapped.sim.known, dtype=bool))
+
+
+def mission_record(env: Any, metrics: dict, frames: list | None = None) -> Any:
+    """A :class:`skytwin.plot.MissionRecord` of the env's finished episode."""
+    from skytwin.plot import MissionRecord
+
+    sim = env.unwrapped.sim
+    area = sim.cfg.area
+    return MissionRecord(
+        box_min_m=np.asarray(sim.scene.box_min_m),
+        box_max_m=np.asarray(sim.scene.box_max_m),
+        users_m=np.asarray(sim.scene.users_m),
+        schedule=np.asarray(sim.schedule),
+        served=np.asarray(sim.served, dtype=bool),
+        trail_m=np.asarray(sim.trail_m, dtype=float),
+        true_height_m=np.asarray(sim.true_height_m),
+        known=np.asarray(sim.known, dtype=bool),
+        known_height_m=np.asarray(sim.known_height_m),
+        size_m=(area.size_x_m, area.size_y_m, area.height_m),
+        completed_slot=int(metrics["slots"]) if metrics.get("completed") else -1,
+        known_frames=np.stack(frames) if frames else None,
+    )
+
+
+def summary_line(method: str, seed: int, metrics: dict) -> str:
+    """One line: outcome, mission time, served GUs, averted collisions, crashes, path."""
+    outcome = "completed" if metrics["completed"] else "NOT completed"
+    time = metrics["mission_time_s"]
+    time_text = (
+        f"in {time:.1f} s ({metrics['slots']} slots)" if time else f"after {metrics['slots']} slots"
+    )
+    return (
+        f"{method} mission on city {seed}: {outcome} {time_text}; "
+        f"GUs served {metrics['gus_served']}, averted collisions {metrics['averted_collisions']}, "
+        f"crashes {metrics['crashes']}, path {metrics['path_length_m']:.0f} m"
+    )
+
+
+def _draw(rec: Any, out: Path, title: str, animate: bool) -> list[str]:
+    from skytwin.plot import animate_mission, plot_trajectory_2d, plot_trajectory_3d, plot_twin_map
+
+    files = [
+        plot_trajectory_2d(rec, out / "trajectory_2d.png", title=title),
+        plot_trajectory_3d(rec, out / "trajectory_3d.png", title=title),
+        plot_twin_map(rec, out / "twin_map.png"),
+    ]
+    if animate:
+        files.append(animate_mission(rec, out / "mission.gif"))
+    return [p.name for p in files]
+
+
+def run_mission(
+    method: str | Method = "dt-td3",
+    seed: int = 0,
+    out: str | Path = "results/mission",
+    animate: bool = False,
+    policy_path: str | Path | None = None,
+    cfg: Config | None = None,
+) -> dict:
+    """Fly one deterministic mission and write its pictures and ``metrics.json``.
+
+    Args:
+        method: method name or registry entry (default the paper's ``dt-td3``).
+        seed: city index; the city is ``scene_from_seed(cfg, 2 * 10**6 + seed)``.
+        out: output folder (created).
+        animate: also write ``mission.gif``.
+        policy_path: policy file (default ``models/<method>.pt``).
+        cfg: scenario config (default the paper's).
+
+    Returns:
+        The content of ``metrics.json``.
+
+    Raises:
+        MethodError, SceneGenerationError: unknown method, missing policy, impossible city.
+    """
+    method = get_method(method) if isinstance(method, str) else method
+    cfg = cfg or Config()
+    scene = scene_from_seed(cfg, MISSION_SEED_BASE + seed)
+    policy = load_policy(method, cfg, policy_path)
+    env = make_env(method, cfg)
+    recorder = _Recorder(animate)
+    metrics = fly(env, policy, scene, seed=MISSION_SEED_BASE + seed, on_step=recorder)
+    rec = mission_record(env, metrics, recorder.frames)
+    out = Path(out)
+    title = f"{method.name}, city {seed}: " + (
+        "completed" if metrics["completed"] else "not completed"
+    )
+    files = _draw(rec, out, title, animate)
+    result = _result(method, seed, rec, metrics, files + ["metrics.json"], policy_path)
+    (out / "metrics.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return result
+
+
+def _result(method: Method, seed: int, rec: Any, metrics: dict, files: list, policy_path) -> dict:
+    return {
+        "method": method.name,
+        "shield": method.shield,
+        "policy": str(policy_path or method.default_policy_path) if method.learned else None,
+        "seed": seed,
+        "scene_seed": MISSION_SEED_BASE + seed,
+        "metrics": metrics,
+        "schedule": [int(k) for k in rec.schedule],
+        "twin_cells_known_share": float(rec.known.mean()),
+        "files": files,
+        "summary": summary_line(method.name, seed, metrics),
+    }

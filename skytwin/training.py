@@ -1,0 +1,364 @@
+"""Train one learned method of the registry and ship its policy (``skytwin train``).
+
+Each episode runs on a freshly generated city and GUs (the DT's virtual environments):
+the env's ``reset()`` draws them from its own ``np_random`` stream, seeded once by the
+training seed, never through ``scene_from_seed``; so the held-out evaluation cities
+(``scene_from_seed(cfg, 10**6 + i)``) and the mission cities (``2 * 10**6 + s``) are
+never trained on. Periodic validation flies ``VALIDATION_EPISODES`` cities of
+``scene_from_seed(cfg, 3 * 10**6 + j)``, also disjoint from the evaluation set, and the
+policy with the best validation score (completion rate, then mean return) is kept as
+``policy.pt``; ``policy_last.pt`` holds the latest one.
+
+The run folder holds ``train.csv`` (one row per episode: return, length and every
+numeric entry of the final ``info``), ``eval.csv``, TensorBoard scalars in ``tb/``,
+``checkpoint.pt`` (written atomically: networks, targets, optimisers, rng states,
+counters, the env's rng and, when it is small, the replay buffer), ``policy.pt`` and
+``policy.json`` (config, seed, steps, episodes, wall time). ``resume`` continues from
+``checkpoint.pt``; without a stored buffer the buffer refills for ``REFILL_STEPS``
+steps with the current policy before updates go on.
+
+``train_freq`` = k means one gradient update every k env steps (1 is the paper's); we
+use k > 1 for the conv presets, whose updates dominate the CPU time.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from skytwin.config import Config, to_dict
+from skytwin.methods import Method, save_policy
+
+VALIDATION_SEED_BASE = 3 * 10**6
+VALIDATION_EPISODES = 5
+REFILL_STEPS = 1000
+MAX_STORED_BUFFER_BYTES = 600 * 1024**2
+
+
+class TrainingError(RuntimeError):
+    """A run cannot start, resume or go on (bad checkpoint, non-finite loss, ...)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How long and how to train (every field is recorded in ``policy.json``)."""
+
+    steps: int = 100_000
+    seed: int = 0
+    preset: str = "compact"
+    train_freq: int = 1
+    buffer_size: int | None = None
+    learning_starts: int | None = None
+    batch_size: int | None = None
+    max_minutes: float | None = None
+    eval_every: int = 20
+    checkpoint_every: int = 10
+    threads: int = 1
+
+
+@dataclass
+class _Counters:
+    step: int = 0
+    episode: int = 0
+    wall_s: float = 0.0
+    best_score: tuple = (-math.inf, -math.inf)
+
+
+def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:
+    """The agent's hyper-parameters: the paper's, DDPG's variant, the run's sizes."""
+    from skytwin.agents.td3 import ddpg_config
+
+    td3 = cfg.td3
+    changes = {"buffer_size": spec.buffer_size or td3.buffer_size}
+    if spec.learning_starts is not None:
+        changes["learning_starts"] = spec.learning_starts
+    if spec.batch_size is not None:
+        changes["batch_size"] = spec.batch_size
+    td3 = dataclasses.replace(td3, **changes)
+    return ddpg_config(td3) if method.algo == "ddpg" else td3
+
+
+class _Run:
+    """The live state of one training run."""
+
+    def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
+        from skytwin.agents.buffer import ReplayBuffer
+        from skytwin.agents.td3 import TD3Agent
+        from skytwin.methods import make_env
+
+        torch.set_num_threads(spec.threads)
+        self.method, self.spec, self.out, self.cfg = method, spec, out, cfg
+        self.env = make_env(method, cfg)
+        self.eval_env = make_env(method, cfg)
+        self.td3 = td3_config(method, spec, cfg)
+        space, act = self.env.observation_space, self.env.action_space
+        self.agent = TD3Agent(space, act, self.td3, preset=spec.preset, seed=spec.seed)
+        self.buffer = ReplayBuffer(space, act, self.td3.buffer_size)
+        self.rng = np.random.default_rng(spec.seed)
+        self.env.reset(seed=spec.seed)  # seeds the env's scene stream once
+        self.counters = _Counters()
+        self.refill_until = 0
+
+    # -- checkpoints -------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """The whole run state for ``checkpoint.pt``."""
+        state = {
+            "agent": self.agent.state_dict(),
+            "counters": dataclasses.asdict(self.counters),
+            "rng": self.rng.bit_generator.state,
+            "env_rng": self.env.unwrapped.np_random.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        }
+        if self.buffer.nbytes <= MAX_STORED_BUFFER_BYTES:
+            state["buffer"] = self.buffer.state_dict()
+        return state
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state`."""
+        self.agent.load_state_dict(state["agent"])
+        c = state["counters"]
+        self.counters = _Counters(c["step"], c["episode"], c["wall_s"], tuple(c["best_score"]))
+        self.rng.bit_generator.state = state["rng"]
+        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        if "buffer" in state:
+            self.buffer.load_state_dict(state["buffer"])
+        else:
+            self.refill_until = self.counters.step + REFILL_STEPS
+
+    def checkpoint(self) -> None:
+        """Write ``checkpoint.pt`` and ``policy_last.pt`` atomically."""
+        from skytwin.agents.checkpoint import save_checkpoint
+
+        save_checkpoint(self.out / "checkpoint.pt", self.state())
+        save_policy(self.agent, self.out / "policy_last.pt", self.meta())
+
+    def meta(self) -> dict[str, Any]:
+        """The JSON record of how the policy was trained."""
+        c = self.counters
+        return {
+            "method": self.method.name,
+            "algo": self.method.algo,
+            "shield": self.method.shield,
+            "state": self.method.state,
+            "run": dataclasses.asdict(self.spec),
+            "td3": dataclasses.asdict(self.td3),
+            "seed": self.spec.seed,
+            "steps": c.step,
+            "episodes": c.episode,
+            "updates": self.agent.n_updates,
+            "wall_time_s": round(c.wall_s, 1),
+            "best_validation": {"completion_rate": c.best_score[0], "return_mean": c.best_score[1]},
+            "config": to_dict(self.cfg),
+            "torch_threads": self.spec.threads,
+        }
+
+    # -- acting and learning ------------------------------------------------------------
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        """Uniform random before ``learning_starts``, else pi(s) plus Gaussian noise."""
+        if self.counters.step < self.td3.learning_starts:
+            return self.rng.uniform(-1.0, 1.0, self.agent.action_dim).astype(np.float32)
+        return self.agent.explore(obs, self.rng)
+
+    def learn(self) -> dict[str, float]:
+        """One update every ``train_freq`` steps once learning has started."""
+        step = self.counters.step
+        ready = step >= self.td3.learning_starts and step >= self.refill_until
+        if not ready or step % self.spec.train_freq or len(self.buffer) < self.td3.batch_size:
+            return {}
+        from skytwin.agents.td3 import NonFiniteLossError
+
+        try:
+            return self.agent.update(self.buffer.sample(self.td3.batch_size, self.rng))
+        except NonFiniteLossError as err:
+            raise TrainingError(f"{err}; the last good checkpoint is kept") from err
+
+    def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
+        """Run one training episode on a fresh city; its CSV row and last losses."""
+        obs, _ = self.env.reset()
+        losses: dict[str, float] = {}
+        done, length = False, 0
+        while not done:
+            action = self.action(obs)
+            next_obs, reward, terminated, truncated, info = self.env.step(action)
+            self.buffer.add(obs, action, reward, next_obs, terminated, truncated)
+            obs, done = next_obs, terminated or truncated
+            self.counters.step += 1
+            length += 1
+            losses = self.learn() or losses
+        self.counters.episode += 1
+        return _numeric_row(self.counters, length, info, self.agent.n_updates), losses
+
+    def validate(self) -> dict[str, float]:
+        """Deterministic flights on the validation cities; keeps the best policy."""
+        from skytwin.evaluate import aggregate, fly
+        from skytwin.methods import AgentPolicy
+        from skytwin.world.city import scene_from_seed
+
+        policy = AgentPolicy(self.agent.stem, self.agent.actor, self.agent.obs_space.shape, {})
+        rows = []
+        for j in range(VALIDATION_EPISODES):
+            seed = VALIDATION_SEED_BASE + j
+            rows.append(fly(self.eval_env, policy, scene_from_seed(self.cfg, seed), seed=seed))
+        agg = aggregate(rows)
+        score = (agg["completion_rate"], agg["return_mean"])
+        if score >= self.counters.best_score:
+            self.counters.best_score = score
+            save_policy(self.agent, self.out / "policy.pt", self.meta())
+        return agg
+
+
+LOSS_COLUMNS = ("critic_loss", "q_mean", "actor_loss")
+
+
+def _loss_columns(losses: dict[str, float]) -> dict[str, Any]:
+    """The last update's losses, blank before learning starts (fixed CSV columns)."""
+    return {key: losses.get(key, "") for key in LOSS_COLUMNS}
+
+
+def _numeric_row(c: _Counters, length: int, info: dict, updates: int) -> dict[str, Any]:
+    row: dict[str, Any] = {"episode": c.episode, "step": c.step, "length": length}
+    for key, value in info.items():
+        if isinstance(value, (bool, np.bool_)):
+            row[key] = int(value)
+        elif isinstance(value, (int, float, np.integer, np.floating)):
+            row[key] = float(value) if math.isfinite(value) else ""
+    row.update(updates=updates, wall_s=round(c.wall_s, 1))
+    return row
+
+
+class _Logs:
+    """train.csv, eval.csv and TensorBoard, truncated to the checkpoint on resume."""
+
+    def __init__(self, out: Path, episode: int, resume: bool) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.out = out
+        for name in ("train.csv", "eval.csv"):
+            _truncate_csv(out / name, episode if resume else 0)
+        self.tb = SummaryWriter(str(out / "tb"), purge_step=episode if resume else None)
+
+    def write(self, name: str, row: dict[str, Any], episode: int) -> None:
+        """Append ``row`` to ``name`` and its numbers to TensorBoard under ``name``."""
+        path = self.out / name
+        new = not path.exists() or path.stat().st_size == 0
+        with path.open("a", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=list(row), extrasaction="ignore")
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        tag = Path(name).stem
+        for key, value in row.items():
+            if isinstance(value, (int, float)) and value is not None and key != "episode":
+                self.tb.add_scalar(f"{tag}/{key}", value, episode)
+
+    def close(self) -> None:
+        """Flush TensorBoard."""
+        self.tb.close()
+
+
+def _truncate_csv(path: Path, episodes: int) -> None:
+    """Keep the header and the rows of the first ``episodes`` episodes (0: delete)."""
+    if not path.exists():
+        return
+    if episodes == 0:
+        path.unlink()
+        return
+    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+    header, rows = lines[:1], lines[1:]
+    keep = [r for r in rows if int(float(r.split(",", 1)[0])) <= episodes]
+    path.write_text("".join(header + keep), encoding="utf-8")
+
+
+def _out_of_time(run: _Run, started: float, base_s: float) -> bool:
+    run.counters.wall_s = base_s + time.monotonic() - started
+    limit = run.spec.max_minutes
+    return limit is not None and run.counters.wall_s >= 60.0 * limit
+
+
+def _resumed_spec(spec: RunSpec, out: Path) -> RunSpec:
+    """``spec`` with the buffer size and preset of the run being resumed."""
+    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        agent = load_checkpoint(out / "checkpoint.pt", required=("agent",))["agent"]
+    except CheckpointError as err:
+        raise TrainingError(f"cannot resume: {err}") from err
+    size = int(agent["cfg"]["buffer_size"])
+    return dataclasses.replace(spec, buffer_size=size, preset=agent["preset"])
+
+
+def _load_for_resume(run: _Run, out: Path) -> None:
+    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        run.restore(load_checkpoint(out / "checkpoint.pt", required=("agent", "counters")))
+    except CheckpointError as err:
+        raise TrainingError(f"cannot resume: {err}") from err
+
+
+def train_method(
+    method: Method, spec: RunSpec, out: str | Path, resume: bool = False, cfg: Config | None = None
+) -> dict[str, Any]:
+    """Train ``method`` for ``spec.steps`` env steps (or ``spec.max_minutes``) into ``out``.
+
+    Args:
+        method: a learned registry entry.
+        spec: the run's size and schedule.
+        out: the run folder (created).
+        resume: continue from ``out/checkpoint.pt``.
+        cfg: the world config (default: the paper's).
+
+    Returns:
+        The record written to ``out/policy.json``, with ``policy`` (its path).
+
+    Raises:
+        TrainingError: a missing or corrupt checkpoint on resume, or a non-finite loss.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if resume:
+        spec = _resumed_spec(spec, out)
+    run = _Run(method, spec, out, cfg or Config())
+    if resume:
+        _load_for_resume(run, out)
+    elif (out / "checkpoint.pt").exists():
+        raise TrainingError(f"{out} already holds a run; pass --resume or choose another --out")
+    logs = _Logs(out, run.counters.episode, resume)
+    _loop(run, logs)
+    logs.close()
+    run.checkpoint()
+    if not (out / "policy.pt").exists():
+        save_policy(run.agent, out / "policy.pt", run.meta())
+    record = run.meta() | {"policy": str(out / "policy.pt")}
+    (out / "policy.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    return record
+
+
+def _loop(run: _Run, logs: _Logs) -> None:
+    from tqdm import tqdm
+
+    started, base_s = time.monotonic(), run.counters.wall_s
+    bar = tqdm(total=run.spec.steps, initial=run.counters.step, mininterval=30, unit="step")
+    while run.counters.step < run.spec.steps and not _out_of_time(run, started, base_s):
+        before = run.counters.step
+        row, losses = run.episode()
+        _out_of_time(run, started, base_s)
+        row["wall_s"] = round(run.counters.wall_s, 1)
+        logs.write("train.csv", row | _loss_columns(losses), run.counters.episode)
+        bar.update(run.counters.step - before)
+        if run.counters.episode % run.spec.eval_every == 0:
+            agg = run.validate()
+            logs.write("eval.csv", {"episode": run.counters.episode} | agg, run.counters.episode)
+        if run.counters.episode % run.spec.checkpoint_every == 0:
+            run.checkpoint()
+    bar.close()

@@ -1,0 +1,74 @@
+"""`skytwin train`: a short run writes a loadable policy and logs; --resume continues it."""
+
+import csv
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from skytwin.cli import app
+from skytwin.methods import load_agent_policy
+
+RUNNER = CliRunner()
+SHORT = "[slot]\nmax_slots = 20\n"
+
+
+def _train(out, config, steps, *extra):
+    args = ["train", "--method", "dt-td3-ego", "--steps", str(steps), "--out", str(out)]
+    args += ["--config", str(config), "--learning-starts", "30", "--buffer-size", "500"]
+    args += ["--batch-size", "16"]
+    args += ["--eval-every", "2", "--checkpoint-every", "1", *extra]
+    return RUNNER.invoke(app, args)
+
+
+def _rows(path):
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_train_then_resume(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    out = tmp_path / "run"
+    first = _train(out, config, 80)
+    assert first.exit_code == 0, first.output
+    for name in ("policy.pt", "policy.json", "train.csv", "eval.csv", "checkpoint.pt"):
+        assert (out / name).exists(), name
+    assert list((out / "tb").iterdir()), "no TensorBoard events"
+    record = json.loads((out / "policy.json").read_text())
+    assert record["steps"] == 80 and record["episodes"] == 4  # 20-slot episodes
+    assert record["seed"] == 0 and record["config"]["slot"]["max_slots"] == 20
+    assert record["updates"] == 80 - 30 + 1  # one update per step from learning_starts
+    policy = load_agent_policy(out / "policy.pt")
+    obs = np.zeros(policy.obs_shape, np.float32)
+    assert policy.act(obs).shape == (3,)
+    rows = _rows(out / "train.csv")
+    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4]
+    assert all(int(r["length"]) == 20 for r in rows)
+    assert {"episode_return", "gus_served", "crashes", "completed"} <= set(rows[0])
+
+    again = _train(out, config, 120, "--resume")
+    assert again.exit_code == 0, again.output
+    record2 = json.loads((out / "policy.json").read_text())
+    assert record2["steps"] == 120 and record2["episodes"] == 6
+    assert record2["updates"] == record["updates"] + 40
+    assert [int(r["episode"]) for r in _rows(out / "train.csv")] == [1, 2, 3, 4, 5, 6]
+    assert record2["wall_time_s"] >= record["wall_time_s"]
+
+
+def test_train_refuses_to_overwrite_and_bad_input(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    out = tmp_path / "run"
+    (out).mkdir()
+    (out / "checkpoint.pt").write_bytes(b"x")
+    clash = _train(out, config, 20)
+    assert clash.exit_code == 2 and "--resume" in clash.output
+    broken = _train(out, config, 20, "--resume")
+    assert broken.exit_code == 2 and "cannot resume" in broken.output
+    missing = _train(tmp_path / "none", config, 20, "--resume")
+    assert missing.exit_code == 2 and "no such file" in missing.output
+    planner = RUNNER.invoke(app, ["train", "--method", "planner-oracle"])
+    assert planner.exit_code == 2 and "planner" in planner.output
+    unknown = RUNNER.invoke(app, ["train", "--method", "sac"])
+    assert unknown.exit_code == 2 and "unknown method 'sac'" in unknown.output

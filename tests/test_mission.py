@@ -1,0 +1,76 @@
+"""One mission: every promised file, metrics consistent with the env, the GIF."""
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from skytwin.config import Config
+from skytwin.methods import MethodError, get_method, make_env, save_policy
+from skytwin.mission import MISSION_SEED_BASE, run_mission, summary_line
+
+FILES = ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json")
+
+
+@pytest.fixture(scope="module")
+def ego_policy(tmp_path_factory):
+    from skytwin.agents.td3 import TD3Agent
+
+    env = make_env(get_method("dt-td3-ego"), Config())
+    agent = TD3Agent(env.observation_space, env.action_space, preset="mlp", seed=1)
+    path = tmp_path_factory.mktemp("pol") / "ego.pt"
+    return save_policy(agent, path, {})
+
+
+def test_mission_writes_every_file_and_gif(tmp_path, ego_policy):
+    cfg = Config().override({"slot.max_slots": 25, "mission.n_users": 3})
+    result = run_mission("dt-td3-ego", 4, tmp_path, True, ego_policy, cfg)
+    for name in (*FILES, "mission.gif"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert set(result["files"]) == {*FILES, "mission.gif"}
+    gif = Image.open(tmp_path / "mission.gif")
+    assert gif.n_frames >= 2
+    for name in FILES[:3]:
+        w, h = Image.open(tmp_path / name).size
+        assert w > 200 and h > 200
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved == json.loads(json.dumps(result))
+    m = saved["metrics"]
+    assert saved["scene_seed"] == MISSION_SEED_BASE + 4 and saved["shield"] == "twin"
+    assert m["slots"] <= 25 and 0 <= m["gus_served"] <= 3
+    assert sorted(saved["schedule"]) == [0, 1, 2]
+    assert m["completed"] == (m["gus_served"] == 3 and m["crashes"] == 0)
+    assert 0 < saved["twin_cells_known_share"] <= 1
+
+
+def test_same_seed_same_mission(tmp_path, ego_policy):
+    cfg = Config().override({"slot.max_slots": 15})
+    a = run_mission("dt-td3-ego", 1, tmp_path / "a", False, ego_policy, cfg)
+    b = run_mission("dt-td3-ego", 1, tmp_path / "b", False, ego_policy, cfg)
+    assert a["metrics"] == b["metrics"]
+    assert not (tmp_path / "a" / "mission.gif").exists()
+
+
+def test_summary_line():
+    done = {
+        "completed": True,
+        "mission_time_s": 60.0,
+        "slots": 50,
+        "gus_served": 10,
+        "averted_collisions": 2,
+        "crashes": 0,
+        "path_length_m": 2000.0,
+    }
+    line = summary_line("dt-td3", 3, done)
+    assert "completed in 60.0 s (50 slots)" in line and "crashes 0" in line
+    failed = done | {"completed": False, "mission_time_s": None, "slots": 500}
+    assert "NOT completed after 500 slots" in summary_line("td3", 3, failed)
+
+
+def test_mission_errors(tmp_path):
+    with pytest.raises(MethodError, match="unknown method"):
+        run_mission("nope", out=tmp_path)
+    with pytest.raises(MethodError, match="no such file"):
+        run_mission("dt-td3", out=tmp_path, policy_path=tmp_path / "missing.pt")
+    assert not np.any([p.exists() for p in (tmp_path / f for f in FILES)])
