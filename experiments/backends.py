@@ -1,7 +1,9 @@
 """Where the missions of a sweep run: a local process pool or a Ray cluster.
 
 - ``local``: a process pool over the machine's cores (``workers``, default all; spawned
-  processes, one torch thread each), or in this process when ``workers == 1``;
+  processes, one torch thread each), or in this process when ``workers == 1`` (which
+  then also runs with one torch thread: on a loaded 2-core machine two threads made a
+  policy step 10x slower, measured);
 - ``ray``: the same tasks as Ray tasks (one CPU each), on the cluster at ``address`` or
   on a local Ray instance started for the run and shut down after it. Ray is the
   optional extra ``pip install 'skytwin[ray]'``. On a remote cluster the workers need
@@ -20,7 +22,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 BACKENDS = ("local", "ray")
 
 
-def _one_thread() -> None:
+def one_thread() -> None:
     """One torch/OpenMP thread per worker: the workers already use every core.
 
     Sets the variables torch reads at import (cheap: torch is not imported here), and
@@ -66,9 +68,10 @@ def _run_local(fn: Callable, tasks: Sequence[Any], workers: int | None) -> list[
 
     workers = min(workers or os.cpu_count() or 1, len(tasks))
     if workers <= 1:
+        one_thread()  # in this process too: two torch threads on a busy 2-core box crawl
         return [fn(t) for t in tasks]
     ctx = get_context("spawn")  # fork after torch has started threads can deadlock
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_one_thread) as pool:
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=one_thread) as pool:
         return list(pool.map(fn, tasks, chunksize=1))
 
 
@@ -103,5 +106,5 @@ def _ray_init_args(workers: int | None, address: str | None) -> dict[str, Any]:
 
 
 def _ray_task(fn: Callable, task: Any) -> Any:
-    _one_thread()
+    one_thread()
     return fn(task)

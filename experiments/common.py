@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.backends import BACKENDS, run_tasks
+from experiments.backends import BACKENDS, one_thread, run_tasks
 from skytwin.config import Config, from_dict, to_dict
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -341,6 +341,7 @@ def showcase_flyer(cfg: Config, budget: Budget) -> tuple[Any, Any, Config]:
     """(env, policy, cfg) of ``budget.showcase``."""
     from skytwin.methods import get_method, load_policy, make_env
 
+    one_thread()
     method = get_method(budget.showcase)
     return make_env(method, cfg), load_policy(method, cfg, budget.policy(method.name)), cfg
 

@@ -69,8 +69,35 @@ def make_figure(
     }
 
 
-REPRODUCE_POINTS = 5
-"""Sweep points ``skytwin reproduce`` flies per sweep figure (its 30-minute budget)."""
+SWEEPS = ("datasize", "users", "obstacles")
+REPRODUCE_MINUTES = 25.0
+"""Wall time ``skytwin reproduce`` plans for (the requirement is under 30 minutes)."""
+POINTS_RANGE = (2, 5)
+
+
+def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: int) -> dict:
+    """How many points each sweep can fly in ``seconds_left``, from a measured probe.
+
+    The probe flies the first chunk of scenarios of every method on the paper's default
+    scenario (10 GUs, 8 buildings, 10 Mbit; the sweeps reuse those missions where their
+    grid has that point). A point of a sweep is taken to cost 1.2 x the probe's wall
+    time x scenarios / chunk (20 GUs or dense cities fly longer); the points are the
+    most that fit, within ``POINTS_RANGE``.
+
+    Returns:
+        ``{"points", "probe_s", "point_s"}``.
+    """
+    import numpy as np
+
+    from experiments.common import run_sweep, with_budget
+
+    probe = with_budget(budget, scenarios=min(budget.chunk, budget.scenarios))
+    start = time.perf_counter()
+    run_sweep(cfg, "data_mbit", [cfg.mission.data_mbit], probe)
+    probe_s = time.perf_counter() - start
+    point_s = 1.2 * probe_s * budget.scenarios / probe.scenarios
+    fit = (seconds_left - probe_s) // (max(sweeps, 1) * point_s)
+    return {"points": int(np.clip(fit, *POINTS_RANGE)), "probe_s": probe_s, "point_s": point_s}
 
 
 def reproduce(
@@ -80,25 +107,37 @@ def reproduce(
     retrain: bool = False,
     steps: int | None = None,
     echo=print,
+    cfg: Config | None = None,
 ) -> list[dict[str, Any]]:
     """Make every figure of ``names`` in turn (after retraining, with ``retrain``).
 
-    Prints a line per figure as it finishes and keeps ``<out>/reproduce_log.csv``
-    (figure, seconds, PNG, and the whole run's seconds) up to date.
+    With ``budget.points`` None the sweeps get as many points as fit the rest of
+    ``REPRODUCE_MINUTES`` (:func:`plan_points`). Prints a line per figure and keeps
+    ``<out>/reproduce_log.csv`` (figure, seconds, points, PNG, the run's seconds so far)
+    up to date.
     """
-    from experiments.common import write_csv
+    from experiments.common import with_budget, write_csv
 
-    start = time.perf_counter()
+    cfg = cfg or Config()
     if retrain:
         from experiments.retrain import retrain_all
 
         budget = retrain_all(budget, steps, echo)
+    start = time.perf_counter()
     made, log = [], []
-    for name in names:
-        made.append(make_figure(name, out=out, budget=budget))
+    for name in sorted(names, key=lambda n: n in SWEEPS):  # sweeps last, planned
+        if name in SWEEPS and budget.points is None:
+            left = REPRODUCE_MINUTES * 60 - (time.perf_counter() - start)
+            plan = plan_points(cfg, budget, left, sum(n in SWEEPS for n in names))
+            echo(f"sweeps: {plan['points']} points each (a point ~{plan['point_s']:.0f} s)")
+            budget = with_budget(budget, points=plan["points"])
+        made.append(make_figure(name, cfg, out=out, budget=budget))
         echo(f"{made[-1]['name']}: {made[-1]['seconds']:.0f} s")
-        log.append({"figure": made[-1]["name"], "seconds": round(made[-1]["seconds"], 1)})
-        log[-1]["png"] = Path(made[-1]["png"]).name
-        log[-1]["total_s"] = round(time.perf_counter() - start, 1)
+        points = budget.points if name in SWEEPS else ""
+        log.append({"figure": name, "seconds": round(made[-1]["seconds"], 1), "points": points})
+        log[-1] |= {
+            "png": Path(made[-1]["png"]).name,
+            "total_s": round(time.perf_counter() - start, 1),
+        }
         write_csv(log, out_dir(out) / "reproduce_log.csv")
     return made

@@ -288,7 +288,7 @@ def reproduce(
     workers: int = typer.Option(None, min=1, help="processes / local Ray CPUs (default: all)"),
     out: str = typer.Option("results/figures", help="output folder (PNG + CSV)"),
     scenarios: int = typer.Option(50, min=1, help="held-out scenarios per sweep point"),
-    points: int = typer.Option(None, min=1, help="sweep points (default: reproduce's budget)"),
+    points: int = typer.Option(None, min=1, help="sweep points (default: what fits 25 min)"),
     steps: int = typer.Option(None, min=1, help="with --retrain: env steps per method"),
     only: str = typer.Option(None, help="comma-separated figure names (default: all)"),
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
@@ -303,7 +303,6 @@ def reproduce(
         names = [registry.canonical(n) for n in names]
     except KeyError as err:
         fail(str(err.args[0]))
-    points = points or registry.REPRODUCE_POINTS
     budget = _budget(scenarios, points, backend, workers, address, models, logs)
     start = time.perf_counter()
     made = _guard(

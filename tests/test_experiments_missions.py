@@ -1,0 +1,111 @@
+"""The figures that fly missions, at a tiny budget: a few scenarios, a short episode
+limit, freshly initialised compact policies and the real planners."""
+
+import numpy as np
+import pytest
+
+from experiments import fig_state, fig_trajectory
+from experiments.common import _FLOWN, Budget, number, read_csv, with_budget
+from experiments.registry import make_figure
+from skytwin.config import Config
+
+CFG = Config().override({"slot.max_slots": 60})
+
+
+@pytest.fixture(scope="module")
+def policies(tmp_path_factory):
+    from skytwin.agents.td3 import TD3Agent
+    from skytwin.methods import get_method, make_env, save_policy
+
+    folder = tmp_path_factory.mktemp("models")
+    env = make_env(get_method("dt-td3"), CFG)
+    agent = TD3Agent(env.observation_space, env.action_space, preset="compact", seed=0)
+    return {"dt-td3": str(save_policy(agent, folder / "dt-td3.pt", {"note": "untrained"}))}
+
+
+def _budget(policies, **kw):
+    base = dict(scenarios=3, points=2, methods=("dt-td3", "planner-twin"), workers=1, chunk=2)
+    return Budget(policies=policies, **{**base, **kw})
+
+
+def test_sweep_writes_png_and_csv_with_counts_and_intervals(tmp_path, policies):
+    made = make_figure("datasize", cfg=CFG, out=tmp_path, budget=_budget(policies))
+    assert made["png"].stat().st_size > 10_000
+    rows = read_csv(tmp_path / "fig_datasize.csv")
+    assert {(r["data_mbit"], r["method"]) for r in rows} == {
+        (p, m) for p in ("5", "25") for m in ("dt-td3", "planner-twin")
+    }
+    for r in rows:
+        missions, done, failed = (int(r[k]) for k in ("missions", "completed", "failed"))
+        assert missions == 3 and done + failed == missions
+        capped = number(r["mission_time_capped_s_mean"])
+        # failures count at the limit T * delta_s = 60 * 1.2 s, never below a completed time
+        assert capped <= 72.0 + 1e-9
+        if done:
+            assert capped >= number(r["mission_time_s_mean"]) - 1e-9
+    # an untrained policy completes nothing in 60 slots: every mission is at the limit
+    untrained = [r for r in rows if r["method"] == "dt-td3"]
+    assert all(number(r["mission_time_capped_s_mean"]) == pytest.approx(72.0) for r in untrained)
+
+
+def test_local_pool_and_serial_sweeps_agree(tmp_path, policies):
+    budget = _budget(policies, methods=("planner-twin",), points=1, scenarios=2, chunk=1)
+    serial = make_figure("users", cfg=CFG, out=tmp_path / "a", budget=budget)["results"]
+    _FLOWN.clear()  # fly again, now in two processes
+    pool = make_figure("users", cfg=CFG, out=tmp_path / "b", budget=with_budget(budget, workers=2))[
+        "results"
+    ]
+    assert serial == pool
+
+
+def test_ray_backend_flies_the_same_sweep_on_a_local_two_cpu_instance(tmp_path, policies):
+    pytest.importorskip("ray", reason="ray is the optional extra skytwin[ray]")
+    budget = _budget(policies, methods=("planner-twin",), points=1, scenarios=2, chunk=1)
+    serial = make_figure("obstacles", cfg=CFG, out=tmp_path / "a", budget=budget)["results"]
+    _FLOWN.clear()
+    on_ray = with_budget(budget, backend="ray", workers=2)
+    assert make_figure("obstacles", cfg=CFG, out=tmp_path / "b", budget=on_ray)["results"] == serial
+
+
+def test_state_figure_keeps_the_slot_and_the_channels(tmp_path, policies):
+    budget = _budget(policies)
+    made = make_figure("state", cfg=CFG, out=tmp_path, budget=budget)
+    assert made["png"].exists() and made["results"]["slot"] == fig_state.SLOT
+    rows = read_csv(tmp_path / "fig_state.csv")
+    assert len(rows) == CFG.area.grid_m * CFG.area.grid_n
+    s1 = np.array([number(r["s1"]) for r in rows])
+    s2 = np.array([number(r["s2"]) for r in rows])
+    assert np.all(np.abs(s1) <= 1) and np.all((s2 >= 0) & (s2 <= 1))
+    assert s1.min() < 0 < s2.max()  # APF wells of the GUs; the sensing disk or buildings
+
+
+def test_trajectory_draws_the_first_completed_mission(tmp_path, policies):
+    budget = _budget(policies, showcase="planner-twin")
+    made = make_figure("trajectory", cfg=CFG, out=tmp_path, budget=budget)
+    res = made["results"]
+    assert res["metrics"]["completed"] and res["tried"] == res["scenario"] + 1
+    trail = read_csv(tmp_path / "fig_trajectory.csv")
+    assert len(trail) == res["metrics"]["slots"] + 1
+    scene = read_csv(tmp_path / "fig_trajectory_scene.csv")
+    ranks = sorted(int(r["rank"]) for r in scene if r["kind"] == "gu")
+    assert ranks == list(range(1, CFG.mission.n_users + 1))
+    for name in ("fig_trajectory.png", "fig_trajectory_2d.png", "fig_trajectory_3d.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_trajectory_says_when_no_mission_completes(tmp_path, policies, monkeypatch):
+    monkeypatch.setattr(fig_trajectory, "TRIES", 2)
+    short = CFG.override({"slot.max_slots": 5})
+    made = make_figure("trajectory", cfg=short, out=tmp_path, budget=_budget(policies))
+    assert made["results"]["tried"] == 2 and not made["results"]["metrics"]["completed"]
+
+
+def test_reproduce_plans_the_sweep_points_from_a_measured_probe(policies):
+    from experiments.registry import POINTS_RANGE, plan_points
+
+    budget = _budget(policies, methods=("planner-twin",), scenarios=4, chunk=2, points=None)
+    tight = plan_points(CFG, budget, seconds_left=0.0, sweeps=3)
+    roomy = plan_points(CFG, budget, seconds_left=1e6, sweeps=3)
+    assert (tight["points"], roomy["points"]) == POINTS_RANGE
+    # a point flies scenarios / chunk = 2 probes' worth of missions, with 20% margin
+    assert roomy["point_s"] == pytest.approx(2 * 1.2 * roomy["probe_s"])
