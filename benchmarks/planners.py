@@ -79,6 +79,7 @@ def summarise(rows: list[dict]) -> dict:
             "ratio_to_bound": _mean(
                 r[name]["mission_time_s"] / r["lower_bound_s"] for r in rows if r[name]["completed"]
             ),
+            "failed_seeds": [r["seed"] for r in rows if not r[name]["completed"]],
             "reset_s_mean": _mean(r[name]["reset_s"] for r in rows),
             "episode_s_mean": _mean(r[name]["episode_s"] for r in rows),
         }

@@ -66,3 +66,22 @@ class Guard:
     def is_safe(self, sim, start_m: np.ndarray, end_m: np.ndarray) -> bool:
         """True when the move start -> end passes the guard."""
         return not self.shield.averted(tuple(start_m), tuple(end_m), sim)
+
+    def escape(self, sim) -> np.ndarray:
+        """A full safe step in one of 16 horizontal headings or straight down (stuck UAV).
+
+        Returns the first heading (in a fixed order) the guard accepts, else hover.
+        """
+        cfg = self.cfg
+        step = cfg.uav.v_max_mps * cfg.slot.slot_s
+        p = np.asarray(sim.position_m, dtype=float)
+        down = max(0.0, p[2] - cfg.uav.z_min_m - GUARD_MARGIN_M)
+        heads = [np.array([np.cos(a), np.sin(a), 0.0]) for a in np.arange(16) * np.pi / 8]
+        for delta in [h * step * f for f in (1.0, 0.5) for h in heads] + [
+            np.array([0.0, 0.0, -min(down, step)])
+        ]:
+            act = displacement_to_action(delta, cfg.uav.v_max_mps, cfg.slot.slot_s)
+            q = p + action_displacement_m(act, cfg.uav.v_max_mps, cfg.slot.slot_s)
+            if np.any(delta) and not self.shield.averted(tuple(p), tuple(q), sim):
+                return act
+        return displacement_to_action(np.zeros(3), cfg.uav.v_max_mps, cfg.slot.slot_s)

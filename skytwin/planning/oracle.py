@@ -10,7 +10,8 @@ Plan (numpy only, :func:`plan_oracle`):
    exact shortest legs between them (visibility graph at z, with a straight 3-D first
    leg from the start where it is safe), an exact visiting order by Held-Karp over
    (visited GUs, service point) on coarse points (K <= 12), then the exact best points
-   along that order on fine points (Viterbi). Costs are slots of the slot model.
+   along that order on fine points (Viterbi, for the ``FINE_ALTITUDES`` altitudes with
+   the best coarse plans). Costs are slots of the slot model.
 3. Keep the altitude with the fewest planned slots.
 
 Flying (:class:`RouteFollower`): 48 m along the route per slot (the last step of a leg
@@ -47,6 +48,8 @@ ALTITUDE_OFFSETS_M = (-10.0, 0.0, 10.0)
 
 COARSE = {"n_angles": 8, "fractions": (1.0, 0.55)}
 FINE = {"n_angles": 36, "fractions": (1.0, 0.85, 0.7, 0.55, 0.4, 0.25)}
+FINE_ALTITUDES = 2
+"""The fine stage runs for this many altitudes, the best by the coarse plan."""
 FINE_ORDER_MAX_USERS = 6
 """Up to this K the Held-Karp order runs on the fine points directly."""
 LOS_PAD_M = 0.5
@@ -75,12 +78,17 @@ def plan_oracle(
     boxes = height_boxes(height_map_m(scene, cfg.area), cfg.area)
     los_boxes = (scene.box_min_m - LOS_PAD_M, scene.box_max_m + LOS_PAD_M)
     start = np.asarray(cfg.uav.start_m, dtype=float)
-    best: Route | None = None
     if altitudes_m is None:
         altitudes_m = default_altitudes_m(cfg, fade_margin_db)
+    coarse = []
     for z in cruise_altitudes_m(cfg, altitudes_m):
         plan = AltitudePlan(cfg, boxes, z, margin_m)
-        route = _route_at(plan, cfg, scene.users_m, start, los_boxes, fade_margin_db)
+        found = _coarse_at(plan, cfg, scene.users_m, start, los_boxes, fade_margin_db)
+        if found is not None:
+            coarse.append((found[0], plan, found[1]))
+    best: Route | None = None
+    for _, plan, order in sorted(coarse, key=lambda c: c[0])[:FINE_ALTITUDES]:
+        route = _fine_at(plan, cfg, scene.users_m, start, los_boxes, fade_margin_db, order)
         if route is not None and (best is None or route.planned_slots < best.planned_slots):
             best = route
     if best is None:
@@ -104,27 +112,35 @@ def default_altitudes_m(cfg: Config, fade_margin_db: float) -> list[float]:
     return [z_star + dz for dz in ALTITUDE_OFFSETS_M] + [cfg.uav.z_max_m]
 
 
-def _route_at(plan, cfg, users_m, start, los_boxes, fade_db) -> Route | None:
-    """The best route at one altitude, or None if some GU cannot be served there."""
+def _cands(plan, cfg, user_m, los_boxes, fade_db, opts: dict) -> Candidates:
+    return service_candidates(
+        user_m, plan.z, cfg, los_boxes, plan.blocked_rects, fade_margin_db=fade_db, **opts
+    )
 
-    def cands(k: int, opts: dict) -> Candidates:
-        return service_candidates(
-            users_m[k], plan.z, cfg, los_boxes, plan.blocked_rects, fade_margin_db=fade_db, **opts
-        )
 
-    small = len(users_m) <= FINE_ORDER_MAX_USERS
-    coarse = [cands(k, FINE if small else COARSE) for k in range(len(users_m))]
+def _coarse_at(plan, cfg, users_m, start, los_boxes, fade_db):
+    """(planned slots, GU order) from the coarse points at one altitude, or None."""
+    opts = FINE if len(users_m) <= FINE_ORDER_MAX_USERS else COARSE
+    coarse = [_cands(plan, cfg, u, los_boxes, fade_db, opts) for u in users_m]
     if any(len(c.slots) == 0 for c in coarse):
         return None
-    order = _coarse_order(plan, start, coarse)
-    fine = [_merge(cands(k, FINE), coarse[k]) for k in order]
+    order, total = _coarse_order(plan, start, coarse)
+    return (total, order) if math.isfinite(total) else None
+
+
+def _fine_at(plan, cfg, users_m, start, los_boxes, fade_db, order) -> Route | None:
+    """The best points along ``order`` on the fine points (plus the coarse ones), or None."""
+    fine = []
+    for k in order:
+        a = _cands(plan, cfg, users_m[k], los_boxes, fade_db, FINE)
+        fine.append(_merge(a, _cands(plan, cfg, users_m[k], los_boxes, fade_db, COARSE)))
     first, pairs = chain_costs(plan, start, fine)
     idx, total = best_chain(first, pairs)
     if not math.isfinite(total):
         return None
     visits = [
         Visit(k, fine[i].points_m[j], int(fine[i].slots[j]))
-        for i, (k, j) in enumerate(zip(order, idx, strict=False))
+        for i, (k, j) in enumerate(zip(order, idx, strict=True))
     ]
     return Route(plan, visits, total) if _attach_waypoints(plan, start, visits) else None
 
@@ -134,7 +150,7 @@ def _merge(a: Candidates, b: Candidates) -> Candidates:
     return Candidates(np.vstack((a.points_m, b.points_m)), np.concatenate((a.slots, b.slots)))
 
 
-def _coarse_order(plan: AltitudePlan, start, coarse: list[Candidates]) -> list[int]:
+def _coarse_order(plan: AltitudePlan, start, coarse: list[Candidates]) -> tuple[list[int], float]:
     """GU order from exact Held-Karp over (visited GUs, coarse service point)."""
     pts = np.vstack([c.points_m for c in coarse])
     slots = np.concatenate([c.slots for c in coarse])
@@ -142,7 +158,8 @@ def _coarse_order(plan: AltitudePlan, start, coarse: list[Candidates]) -> list[i
     first = slot_cost(plan.start_lengths_m(start, pts), slots, plan.step_m)
     pair = slot_cost(plan.leg_lengths_m(pts, pts), slots[None, :], plan.step_m)
     seq = held_karp_order(first, pair, group)
-    return [int(group[c]) for c in seq]
+    total = first[seq[0]] + sum(pair[a, b] for a, b in zip(seq[:-1], seq[1:], strict=True))
+    return [int(group[c]) for c in seq], float(total)
 
 
 def _attach_waypoints(plan: AltitudePlan, start, visits: list[Visit]) -> bool:

@@ -95,6 +95,9 @@ class TwinPlanner:
         sim = _sim(env)
         if self.core is None:
             raise ValueError("call reset(env) before act()")
+        if sim.target_user() >= 0 and self.core.is_stuck(sim):
+            self.core.force_replan()
+            return self.guard.escape(sim)
         return self.guard.action(sim, self.core.target_point(sim))
 
 

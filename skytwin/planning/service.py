@@ -72,6 +72,7 @@ def service_candidates(
     fractions=(1.0, 0.75, 0.5),
     fade_margin_db: float = 2.0,
     max_slots: int = 4,
+    max_radius_m: float | None = None,
 ) -> Candidates:
     """Service points of one GU at one altitude (see the module docstring).
 
@@ -85,11 +86,14 @@ def service_candidates(
         fractions: ring radii as fractions of the cone radius.
         fade_margin_db: fading margin of the slot estimate [dB].
         max_slots: points needing more slots are dropped.
+        max_radius_m: cap on the horizontal offset from the GU [m] (None: the cone).
 
     Returns:
         The feasible points and their slot counts (possibly none).
     """
     radius = max(0.0, altitude_m * math.tan(cfg.radio.beta_com_rad) - CONE_MARGIN_M)
+    if max_radius_m is not None:
+        radius = max(0.0, min(radius, max_radius_m))
     xy = np.asarray(user_m[:2], dtype=float) + ring_offsets_m(radius, n_angles, fractions)
     e = EDGE_MARGIN_M
     ok = (xy[:, 0] >= e) & (xy[:, 1] >= e)

@@ -14,7 +14,9 @@ one slot's step, so the guard rarely bites).
 
 The service point of the target is chosen to minimise the slots to reach and serve it
 plus a look-ahead: the straight distance from the point to the next scheduled GU's cone
-edge, in slots.
+edge, in slots. When the UAV has neither moved nor received data for ``STUCK_SLOTS``
+slots (e.g. boxed in beside a building learnt late), it takes one guard-approved escape
+step and replans from there.
 """
 
 from __future__ import annotations
@@ -29,6 +31,9 @@ from skytwin.planning.paths import height_boxes
 from skytwin.planning.route import AltitudePlan, cruise_altitudes_m, slot_cost
 from skytwin.planning.service import service_candidates
 
+STUCK_SLOTS = 2
+"""Slots without moving or serving after which the planner escapes and replans."""
+
 FALLBACK_ALTITUDES_M = (140.0, 100.0, 80.0, 60.0, 40.0)
 """Altitudes tried (after the cruise altitude) when the target has no service point."""
 
@@ -42,6 +47,9 @@ class TwinReplanner:
         cruise_m: cruise altitude [m].
         fade_margin_db: fading margin of the slot estimate [dB].
         margin_m: distance kept beyond the clearance in the path search [m].
+        service_radius_cap_m: cap on the service points' offset from the GU [m]; None
+            (default) uses the whole cone. A cap within the sensing radius makes the LoS
+            judgement exact on arrival, but measured slower on held-out scenarios.
     """
 
     def __init__(
@@ -51,12 +59,14 @@ class TwinReplanner:
         cruise_m: float = 110.0,
         fade_margin_db: float = 2.0,
         margin_m: float = 1.0,
+        service_radius_cap_m: float | None = None,
     ) -> None:
         self.cfg = cfg
         self.users_m = np.asarray(users_m, dtype=float).reshape(-1, 3)
         self.cruise_m = cruise_altitudes_m(cfg, [cruise_m])[0]
         self.fade_margin_db = fade_margin_db
         self.margin_m = margin_m
+        self.service_radius_cap_m = service_radius_cap_m
         self.step_m = cfg.uav.v_max_mps * cfg.slot.slot_s
         self.reset()
 
@@ -65,6 +75,19 @@ class TwinReplanner:
         self._key = None
         self.walker = PolylineWalker()
         self.replans = 0
+        self._last, self._still = None, 0
+
+    def is_stuck(self, sim) -> bool:
+        """True after ``STUCK_SLOTS`` slots in which the UAV neither moved nor got data."""
+        state = (tuple(np.round(sim.position_m, 6)), float(np.sum(sim.delivered_bit)))
+        self._still = self._still + 1 if state == self._last else 0
+        self._last = state
+        return self._still >= STUCK_SLOTS
+
+    def force_replan(self) -> None:
+        """Drop the plan; the next call replans from wherever the UAV is."""
+        self._key = None
+        self._still = 0
 
     def target_point(self, sim) -> np.ndarray:
         """Where the UAV should be at the end of this slot [m]."""
@@ -102,6 +125,7 @@ class TwinReplanner:
             boxes,
             plan.blocked_rects,
             fade_margin_db=self.fade_margin_db,
+            max_radius_m=self.service_radius_cap_m,
         )
         if len(cand.slots) == 0:
             return None
