@@ -46,6 +46,8 @@ STYLE = {
     "ddpg": ("tab:green", "--", "v", "SADDPG without DT (ddpg)"),
     "planner-oracle": ("0.2", ":", "*", "planner-oracle (knows the city)"),
     "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
+    "dt-td3-ego": ("tab:brown", "-.", "P", "dt-td3-ego (egocentric state, our change)"),
+    "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
 }
 
 
@@ -57,7 +59,9 @@ class Budget:
         scenarios: held-out scenarios per sweep point (the issue asks for >= 50).
         points: sweep points per sweep figure, spread evenly over the paper's range
             (None: every point of the figure's grid).
-        methods: methods the sweeps fly.
+        methods: methods the sweeps fly (None: the six, plus every learned variant of
+            the registry beyond the paper, e.g. ``dt-td3-ego``, whose model is shipped;
+            see :func:`sweep_methods`).
         backend: ``local`` or ``ray``.
         workers: processes (local) or CPUs of a local Ray instance; None: all cores.
         address: Ray cluster address (None: start a local instance).
@@ -69,7 +73,7 @@ class Budget:
 
     scenarios: int = 50
     points: int | None = None
-    methods: tuple[str, ...] = SWEEP_METHODS
+    methods: tuple[str, ...] | None = None
     backend: str = "local"
     workers: int | None = None
     address: str | None = None
@@ -90,6 +94,22 @@ class Budget:
         """The policy file of ``method`` (None: the method's default)."""
         path = self.policies.get(method)
         return str(path) if path else None
+
+
+def sweep_methods(budget: Budget) -> tuple[str, ...]:
+    """``budget.methods``, or the paper's six plus the shipped variants beyond the paper."""
+    if budget.methods is not None:
+        return budget.methods
+    from skytwin.methods import METHODS
+
+    extra = [
+        name
+        for name, m in METHODS.items()
+        if m.learned
+        and name not in LEARNED_METHODS
+        and Path(budget.policy(name) or m.default_policy_path).exists()
+    ]
+    return SWEEP_METHODS + tuple(extra)
 
 
 def with_budget(budget: Budget | None, **changes: Any) -> Budget:
@@ -159,15 +179,26 @@ class SweepTask:
     policy: str | None
 
 
-def grid_points(values: Sequence[float], points: int | None) -> list[float]:
-    """``points`` values of ``values`` spread evenly, both ends kept (None: all)."""
+def grid_points(
+    values: Sequence[float], points: int | None, anchor: float | None = None
+) -> list[float]:
+    """``points`` values of ``values`` spread evenly, both ends kept (None: all).
+
+    With ``anchor`` (the paper's default scenario, e.g. 10 Mbit or 10 GUs) in
+    ``values`` and at least 3 points, the interior pick nearest to it is replaced by
+    it: the default scenario is then in every sweep, and flown only once.
+    """
     values = list(values)
     if points is None or points >= len(values):
         return values
     if points == 1:
         return [values[len(values) // 2]]
-    picks = np.round(np.linspace(0, len(values) - 1, points)).astype(int)
-    return [values[i] for i in sorted(set(picks))]
+    picks = sorted(set(np.round(np.linspace(0, len(values) - 1, points)).astype(int)))
+    if anchor in values and points >= 3 and values.index(anchor) not in picks:
+        inner = picks[1:-1]
+        nearest = min(inner, key=lambda i: abs(values[i] - anchor))
+        picks = sorted(set(picks) - {nearest} | {values.index(anchor)})
+    return [values[i] for i in picks]
 
 
 def point_config(cfg: Config, knob: str, value: float) -> Config:
@@ -192,7 +223,7 @@ def sweep_tasks(cfg: Config, knob: str, values: Sequence[float], budget: Budget)
     tasks = []
     for value in values:
         tree = to_dict(point_config(cfg, knob, value))
-        for method in budget.methods:
+        for method in sweep_methods(budget):
             pol = budget.policy(method)
             tasks += [SweepTask(method, value, tree, idx, pol) for idx in chunks]
     return tasks
@@ -348,7 +379,9 @@ def showcase_flyer(cfg: Config, budget: Budget) -> tuple[Any, Any, Config]:
 
 def policies_in(folder: str | Path | None) -> dict[str, str]:
     """``{method: folder/<method>.pt}`` for the learned methods whose file is there."""
+    from skytwin.methods import LEARNED
+
     if folder is None:
         return {}
-    found = {m: Path(folder) / f"{m}.pt" for m in LEARNED_METHODS}
+    found = {m: Path(folder) / f"{m}.pt" for m in LEARNED}
     return {m: str(p) for m, p in found.items() if p.exists()}

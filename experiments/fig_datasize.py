@@ -20,12 +20,13 @@ from skytwin.config import Config
 NAME = "fig_datasize"
 KNOB = "data_mbit"
 VALUES = (5.0, 10.0, 15.0, 20.0, 25.0)
+ANCHOR = 10.0  # the paper's default scenario
 
 
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
     """Fly the sweep (points of ``VALUES`` picked by ``budget.points``); write the CSV."""
     budget = budget or Budget()
-    rows = run_sweep(cfg or Config(), KNOB, grid_points(VALUES, budget.points), budget)
+    rows = run_sweep(cfg or Config(), KNOB, grid_points(VALUES, budget.points, ANCHOR), budget)
     write_csv(rows, out_dir(out) / f"{NAME}.csv")
     return rows
 

@@ -75,20 +75,33 @@ REPRODUCE_MINUTES = 25.0
 POINTS_RANGE = (2, 5)
 
 
-def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: int) -> dict:
+def distinct_points(cfg: Config, sweeps: list[str], points: int) -> int:
+    """How many different scenarios the ``sweeps`` fly with ``points`` points each."""
+    import json
+
+    from experiments.common import grid_points, point_config
+    from skytwin.config import to_dict
+
+    seen = set()
+    for name in sweeps:
+        mod = module(name)
+        for value in grid_points(mod.VALUES, points, getattr(mod, "ANCHOR", None)):
+            seen.add(json.dumps(to_dict(point_config(cfg, mod.KNOB, value)), sort_keys=True))
+    return len(seen)
+
+
+def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: list[str]) -> dict:
     """How many points each sweep can fly in ``seconds_left``, from a measured probe.
 
     The probe flies the first chunk of scenarios of every method on the paper's default
-    scenario (10 GUs, 8 buildings, 10 Mbit; the sweeps reuse those missions where their
-    grid has that point). A point of a sweep is taken to cost 1.2 x the probe's wall
+    scenario (10 GUs, 8 buildings, 10 Mbit), which the data-size and GU sweeps reuse
+    when their grid holds it. A scenario point is taken to cost 1.2 x the probe's wall
     time x scenarios / chunk (20 GUs or dense cities fly longer); the points are the
-    most that fit, within ``POINTS_RANGE``.
+    most in ``POINTS_RANGE`` whose distinct scenarios fit.
 
     Returns:
-        ``{"points", "probe_s", "point_s"}``.
+        ``{"points", "probe_s", "point_s", "scenario_points"}``.
     """
-    import numpy as np
-
     from experiments.common import run_sweep, with_budget
 
     probe = with_budget(budget, scenarios=min(budget.chunk, budget.scenarios))
@@ -96,8 +109,12 @@ def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: int) -
     run_sweep(cfg, "data_mbit", [cfg.mission.data_mbit], probe)
     probe_s = time.perf_counter() - start
     point_s = 1.2 * probe_s * budget.scenarios / probe.scenarios
-    fit = (seconds_left - probe_s) // (max(sweeps, 1) * point_s)
-    return {"points": int(np.clip(fit, *POINTS_RANGE)), "probe_s": probe_s, "point_s": point_s}
+    low, high = POINTS_RANGE
+    for points in range(high, low - 1, -1):
+        n = distinct_points(cfg, sweeps, points)
+        if n * point_s <= seconds_left - probe_s or points == low:
+            break
+    return {"points": points, "probe_s": probe_s, "point_s": point_s, "scenario_points": n}
 
 
 def reproduce(
@@ -128,8 +145,11 @@ def reproduce(
     for name in sorted(names, key=lambda n: n in SWEEPS):  # sweeps last, planned
         if name in SWEEPS and budget.points is None:
             left = REPRODUCE_MINUTES * 60 - (time.perf_counter() - start)
-            plan = plan_points(cfg, budget, left, sum(n in SWEEPS for n in names))
-            echo(f"sweeps: {plan['points']} points each (a point ~{plan['point_s']:.0f} s)")
+            plan = plan_points(cfg, budget, left, [n for n in names if n in SWEEPS])
+            echo(
+                f"sweeps: {plan['points']} points each, {plan['scenario_points']} scenarios "
+                f"(a point ~{plan['point_s']:.0f} s, {left:.0f} s left)"
+            )
             budget = with_budget(budget, points=plan["points"])
         made.append(make_figure(name, cfg, out=out, budget=budget))
         echo(f"{made[-1]['name']}: {made[-1]['seconds']:.0f} s")

@@ -104,8 +104,11 @@ def test_reproduce_plans_the_sweep_points_from_a_measured_probe(policies):
     from experiments.registry import POINTS_RANGE, plan_points
 
     budget = _budget(policies, methods=("planner-twin",), scenarios=4, chunk=2, points=None)
-    tight = plan_points(CFG, budget, seconds_left=0.0, sweeps=3)
-    roomy = plan_points(CFG, budget, seconds_left=1e6, sweeps=3)
+    sweeps = ["datasize", "users", "obstacles"]
+    tight = plan_points(CFG, budget, seconds_left=0.0, sweeps=sweeps)
+    roomy = plan_points(CFG, budget, seconds_left=1e6, sweeps=sweeps)
     assert (tight["points"], roomy["points"]) == POINTS_RANGE
     # a point flies scenarios / chunk = 2 probes' worth of missions, with 20% margin
     assert roomy["point_s"] == pytest.approx(2 * 1.2 * roomy["probe_s"])
+    # 5 data sizes + 4 GU counts + 5 ratios, the default scenario (10 Mbit, 10 GUs) shared
+    assert roomy["scenario_points"] == 13 and tight["scenario_points"] == 6
