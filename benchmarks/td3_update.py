@@ -1,0 +1,118 @@
+"""TD3 updates per second at batch 256 on 2 x 100 x 100 observations.
+
+Each timed update samples a batch from a quantised replay buffer (int8, as in training)
+and runs one TD3 iteration (the actor and targets every second one, policy_delay 2), so
+the rate is what a training run gets from its learner. Runs on CPU, and on CUDA when
+present. The paper preset is huge on a CPU: only a couple of its updates are timed.
+Besides wall time it reports the process's CPU time per update: on a machine shared with
+other jobs, the CPU time of a one-thread run is what the update costs on an idle core.
+
+    .venv/bin/python benchmarks/td3_update.py                     # compact + paper
+    .venv/bin/python benchmarks/td3_update.py --presets compact --threads 1 2
+
+The last line is a JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from skytwin.agents import ReplayBuffer, TD3Agent, n_parameters
+from skytwin.config import TD3Config
+from skytwin.train import available_cores
+
+OBS = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)
+ACT = spaces.Box(-1.0, 1.0, (3,), np.float32)
+
+
+def _filled_buffer(n: int, device: torch.device, rng: np.random.Generator) -> ReplayBuffer:
+    buf = ReplayBuffer(OBS, ACT, capacity=n, device=device)
+    obs = rng.uniform(-1, 1, OBS.shape).astype(np.float32)
+    for t in range(n):
+        nxt = rng.uniform(-1, 1, OBS.shape).astype(np.float32)
+        buf.add(obs, rng.uniform(-1, 1, 3), rng.normal(), nxt, False, t % 500 == 499)
+        obs = nxt
+    return buf
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+
+
+def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: int) -> dict:
+    rng = np.random.default_rng(0)
+    agent = TD3Agent(OBS, ACT, TD3Config(batch_size=batch), preset=preset, device=device)
+    buf = _filled_buffer(1024, device, rng)
+    for _ in range(warmup):
+        agent.update(buf.sample(batch, rng))
+    _sync(device)
+    t0 = time.perf_counter()
+    for _ in range(5):
+        buf.sample(batch, rng)
+    _sync(device)
+    sample_s = (time.perf_counter() - t0) / 5
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(n):
+        agent.update(buf.sample(batch, rng))
+    _sync(device)
+    per_update_s = (time.perf_counter() - t0) / n
+    cpu_s = (time.process_time() - c0) / n
+    return {
+        "preset": preset,
+        "device": str(device),
+        "threads": torch.get_num_threads(),
+        "batch": batch,
+        "timed_updates": n,
+        "actor_params": n_parameters(agent.actor),
+        "critic_params": n_parameters(agent.critics[0]),
+        "ms_per_update": round(per_update_s * 1e3, 2),
+        "cpu_ms_per_update": round(cpu_s * 1e3, 2),
+        "ms_sampling_per_batch": round(sample_s * 1e3, 2),
+        "updates_per_s": round(1.0 / per_update_s, 3),
+        "hours_per_100k_updates": round(per_update_s * 1e5 / 3600, 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--presets", nargs="+", default=["compact", "paper"])
+    parser.add_argument("--batch", type=int, default=256)
+    parser.add_argument("--updates", type=int, default=20, help="timed compact updates")
+    parser.add_argument("--paper-updates", type=int, default=2, help="timed paper updates")
+    parser.add_argument("--threads", type=int, nargs="+", default=[available_cores()])
+    parser.add_argument("--cpu-only", action="store_true")
+    args = parser.parse_args()
+    devices = [torch.device("cpu")]
+    if torch.cuda.is_available() and not args.cpu_only:
+        devices.append(torch.device("cuda"))
+    results = []
+    for device in devices:
+        for threads in args.threads if device.type == "cpu" else [args.threads[0]]:
+            torch.set_num_threads(min(threads, available_cores()))
+            for preset in args.presets:
+                n = args.paper_updates if preset == "paper" else args.updates
+                warm = 1 if preset == "paper" and device.type == "cpu" else 3
+                r = time_updates(preset, device, args.batch, n, warm)
+                results.append(r)
+                print(
+                    f"{preset:8s} {r['device']:5s} threads {r['threads']}: "
+                    f"{r['ms_per_update']:9.1f} ms/update ({r['updates_per_s']:.2f}/s; CPU time "
+                    f"{r['cpu_ms_per_update']:.1f} ms; "
+                    f"sampling {r['ms_sampling_per_batch']:.1f} ms) -> 100k updates in "
+                    f"{r['hours_per_100k_updates']:.2f} h; actor {r['actor_params']:,} params",
+                    flush=True,
+                )
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    print(json.dumps({"results": results, "cores": available_cores(), "load_avg_1min": load}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,251 @@
+"""Actor and critic networks built from the observation space (paper section V, table I).
+
+Presets (:data:`PRESETS`, validated by :func:`make_networks`):
+
+- ``paper``: the paper's actor table. One CNN branch per state channel (S1, S2), each
+  Conv 1->128->256; concatenation, fusion Conv 512->1024->2048; channel + spatial
+  attention (CBAM, Woo et al. 2018: reduction 16, 7x7 spatial kernel); global average
+  pooling to (batch, 2048); shared FC 2048->4096->2048; one head per action component,
+  FC 2048->512->128->1, tanh. The critic has the same encoder, concatenates the action
+  after pooling, FC (2048 + A)->4096->2048 and a single head ->512->128->1 giving Q.
+  Convs are 3x3, stride 2, padding 1, ReLU after every layer but the outputs (DESIGN.md
+  section 5; the paper gives no strides). On 2 x 100 x 100 inputs the maps go
+  100 -> 50 -> 25 (branches) -> 13 -> 7 (fusion). For a GPU.
+- ``compact``: the same topology, narrow: branches 4->8, fusion 16->32, attention
+  reduction 4, FC 32->128->64, heads ->32->16->1, behind a parameter-free 5x5
+  average-pooling stem (100 -> 20; maps then 20 -> 10 -> 5 -> 3 -> 2), our choice. On
+  this project's 2-core CPU (AMD EPYC, shared) one TD3 update at batch 256 costs about
+  0.1 s of CPU time at one thread; wider branches (8->16, fusion 32->64) or a 4x4 stem
+  cost 1.2-1.8x that. See ``benchmarks/td3_update.py``. The default without a GPU.
+- ``mlp``: for vector observations (shape (D,)), two hidden layers of 256, ReLU.
+
+The per-channel branches are separate convolutions on channel i alone (a grouped
+convolution would be the same maths, but its backward pass is 10x slower on CPU).
+Every network takes ``stem(obs)`` of float observations (B, *obs_shape) and actions in
+[-1, 1], shape (B, A); the actor returns (B, A) in [-1, 1], a critic (B,).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+from gymnasium import spaces
+from torch import nn
+
+
+@dataclass(frozen=True)
+class ConvPreset:
+    """Widths of the convolutional actor/critic (see the module docstring)."""
+
+    branch: tuple[int, int]
+    """Output channels of the two convs of each per-channel branch."""
+    fusion: tuple[int, int]
+    """Output channels of the two fusion convs; the last is the pooled feature size."""
+    fc: tuple[int, int]
+    """Widths of the shared fully connected layers."""
+    head: tuple[int, int]
+    """Hidden widths of each output head (then a width-1 output)."""
+    reduction: int
+    """Channel-attention bottleneck reduction ratio."""
+    stem_pool: int = 1
+    """Average-pooling factor applied to the input first (1 = none)."""
+
+
+PRESETS: dict[str, ConvPreset | tuple[int, ...]] = {
+    "paper": ConvPreset((128, 256), (1024, 2048), (4096, 2048), (512, 128), 16),
+    "compact": ConvPreset((4, 8), (16, 32), (128, 64), (32, 16), 4, stem_pool=5),
+    "mlp": (256, 256),
+}
+
+
+def _conv(c_in: int, c_out: int) -> nn.Conv2d:
+    """3x3 convolution, stride 2, padding 1."""
+    return nn.Conv2d(c_in, c_out, 3, stride=2, padding=1)
+
+
+def _mlp(widths: list[int], final_activation: bool) -> nn.Sequential:
+    """Linear layers between consecutive widths, ReLU between (and after, if asked)."""
+    layers: list[nn.Module] = []
+    for i, (w_in, w_out) in enumerate(zip(widths[:-1], widths[1:], strict=True)):
+        layers.append(nn.Linear(w_in, w_out))
+        if final_activation or i < len(widths) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class ChannelAttention(nn.Module):
+    """CBAM channel attention: sigmoid(MLP(avgpool) + MLP(maxpool)) scales channels."""
+
+    def __init__(self, channels: int, reduction: int) -> None:
+        super().__init__()
+        hidden = max(channels // reduction, 1)
+        self.mlp = nn.Sequential(
+            nn.Linear(channels, hidden), nn.ReLU(), nn.Linear(hidden, channels)
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, C, H, W)."""
+        scores = self.mlp(x.mean(dim=(2, 3))) + self.mlp(x.amax(dim=(2, 3)))
+        return x * torch.sigmoid(scores)[:, :, None, None]
+
+
+class SpatialAttention(nn.Module):
+    """CBAM spatial attention: a 7x7 conv over [mean, max] across channels scales pixels."""
+
+    def __init__(self, kernel: int = 7) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(2, 1, kernel, padding=kernel // 2)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, C, H, W)."""
+        pooled = torch.cat([x.mean(dim=1, keepdim=True), x.amax(dim=1, keepdim=True)], dim=1)
+        return x * torch.sigmoid(self.conv(pooled))
+
+
+class ConvEncoder(nn.Module):
+    """Per-channel branches, fusion, CBAM, global average pooling: (B, C, H, W) -> (B, F)."""
+
+    def __init__(self, n_channels: int, preset: ConvPreset) -> None:
+        super().__init__()
+        b1, b2 = preset.branch
+        f1, f2 = preset.fusion
+        g = n_channels
+        self.branches = nn.ModuleList(
+            nn.Sequential(_conv(1, b1), nn.ReLU(), _conv(b1, b2), nn.ReLU()) for _ in range(g)
+        )
+        self.fusion = nn.Sequential(_conv(g * b2, f1), nn.ReLU(), _conv(f1, f2), nn.ReLU())
+        self.attention = nn.Sequential(ChannelAttention(f2, preset.reduction), SpatialAttention())
+        self.out_features = f2
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Pooled features (B, F) of observations (B, C, H, W)."""
+        channels = [obs[:, i : i + 1].contiguous() for i in range(obs.shape[1])]
+        x = torch.cat([branch(c) for branch, c in zip(self.branches, channels, strict=True)], 1)
+        x = self.attention(self.fusion(x))
+        return x.mean(dim=(2, 3))
+
+
+class ConvActor(nn.Module):
+    """Encoder, shared FC trunk and one tanh head per action component."""
+
+    def __init__(self, n_channels: int, action_dim: int, preset: ConvPreset) -> None:
+        super().__init__()
+        self.encoder = ConvEncoder(n_channels, preset)
+        self.trunk = _mlp([self.encoder.out_features, *preset.fc], final_activation=True)
+        widths = [preset.fc[-1], *preset.head, 1]
+        self.heads = nn.ModuleList(_mlp(widths, False) for _ in range(action_dim))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions (B, A) in [-1, 1] for observations (B, C, H, W)."""
+        h = self.trunk(self.encoder(obs))
+        return torch.tanh(torch.cat([head(h) for head in self.heads], dim=1))
+
+
+class ConvCritic(nn.Module):
+    """Encoder, action concatenated after pooling, shared FC trunk and one Q head."""
+
+    def __init__(self, n_channels: int, action_dim: int, preset: ConvPreset) -> None:
+        super().__init__()
+        self.encoder = ConvEncoder(n_channels, preset)
+        self.trunk = _mlp(
+            [self.encoder.out_features + action_dim, *preset.fc], final_activation=True
+        )
+        self.head = _mlp([preset.fc[-1], *preset.head, 1], final_activation=False)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q values (B,) of observations (B, C, H, W) and actions (B, A)."""
+        h = self.trunk(torch.cat([self.encoder(obs), action], dim=1))
+        return self.head(h).squeeze(1)
+
+
+class MlpActor(nn.Module):
+    """MLP actor for vector observations (B, D) -> actions (B, A) in [-1, 1]."""
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        self.net = _mlp([obs_dim, *hidden, action_dim], final_activation=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions (B, A) in [-1, 1]."""
+        return torch.tanh(self.net(obs))
+
+
+class MlpCritic(nn.Module):
+    """MLP critic: Q (B,) of observations (B, D) and actions (B, A)."""
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        self.net = _mlp([obs_dim + action_dim, *hidden, 1], final_activation=False)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q values (B,)."""
+        return self.net(torch.cat([obs, action], dim=1)).squeeze(1)
+
+
+def _check_spaces(preset: str, obs_space: spaces.Space, action_space: spaces.Space) -> None:
+    """Raise ValueError unless the spaces suit the preset."""
+    if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+        raise ValueError(f"action space must be a 1-D Box, got {action_space!r}")
+    if not isinstance(obs_space, spaces.Box):
+        raise ValueError(f"observation space must be a Box, got {obs_space!r}")
+    want = 1 if preset == "mlp" else 3
+    if len(obs_space.shape) != want:
+        kind = "(D,) vectors" if want == 1 else "(C, H, W) images"
+        raise ValueError(f"preset {preset!r} needs {kind}; observation shape is {obs_space.shape}")
+
+
+class Networks(NamedTuple):
+    """What :func:`make_networks` builds.
+
+    Attributes:
+        stem: parameter-free input preprocessing, (B, *obs_shape) -> the networks' input
+            (an average pooling for ``compact``, identity otherwise). It is shared so
+            that an update pools each batch once rather than once per network.
+        actor: stem(obs) (B, ...) -> actions (B, A) in [-1, 1].
+        critics: each (stem(obs), actions (B, A)) -> Q (B,).
+    """
+
+    stem: nn.Module
+    actor: nn.Module
+    critics: list[nn.Module]
+
+
+def make_networks(
+    preset: str, obs_space: spaces.Space, action_space: spaces.Space, n_critics: int = 2
+) -> Networks:
+    """Build the stem, an actor and ``n_critics`` critics for the spaces.
+
+    Args:
+        preset: one of ``paper``, ``compact`` (image observations (C, H, W)) or ``mlp``
+            (vector observations (D,)).
+        obs_space: Box observation space.
+        action_space: 1-D Box action space with A components.
+        n_critics: number of critics (2 for TD3, 1 for DDPG).
+
+    Returns:
+        (stem, actor, [critic, ...]), freshly initialised from torch's current RNG.
+
+    Raises:
+        ValueError: for an unknown preset or spaces that do not fit it.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown network preset {preset!r}; allowed: {sorted(PRESETS)}")
+    if n_critics < 1:
+        raise ValueError(f"n_critics = {n_critics} must be at least 1")
+    _check_spaces(preset, obs_space, action_space)
+    spec, shape, action_dim = PRESETS[preset], obs_space.shape, action_space.shape[0]
+    if isinstance(spec, ConvPreset):
+        stem = nn.AvgPool2d(spec.stem_pool) if spec.stem_pool > 1 else nn.Identity()
+        actor: nn.Module = ConvActor(shape[0], action_dim, spec)
+        critics = [ConvCritic(shape[0], action_dim, spec) for _ in range(n_critics)]
+    else:
+        stem, actor = nn.Identity(), MlpActor(shape[0], action_dim, spec)
+        critics = [MlpCritic(shape[0], action_dim, spec) for _ in range(n_critics)]
+    return Networks(stem, actor, critics)
+
+
+def n_parameters(module: nn.Module) -> int:
+    """Number of trainable parameters."""
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)
