@@ -307,6 +307,7 @@ def summarize(knob: str, value: float, method: str, rows: list[dict], limit_s: f
         "crashed_missions": sum(1 for r in ok if r["crashes"] > 0),
         "errors": len(rows) - len(ok),
         "completion_rate": len(done) / len(rows),
+        "limit_s": limit_s,
         "mission_time_s_mean": t_mean,
         "mission_time_s_ci95": t_ci,
         "mission_time_capped_s_mean": c_mean,

@@ -100,8 +100,8 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
         axes, results["state"], panels, radii, strict=True
     ):
         im = ax.imshow(channel.T, origin="lower", extent=extent, cmap=cmap, vmin=vmin, vmax=1)
-        _overlay(ax, results, radius)
-        ax.set(title=title, xlabel="x [m]", ylabel="y [m]")
+        _overlay(ax, results, radius, "black" if vmin < 0 else "white")
+        ax.set(title=title, xlabel="x [m]", ylabel="y [m]", xlim=extent[:2], ylim=extent[2:])
         fig.colorbar(im, ax=ax, shrink=0.8)
     fig.suptitle(
         f"State of {results['method']} at slot {results['slot']} (UAV at z = {z_m:.0f} m)",
@@ -110,14 +110,15 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
     return save(fig, out_dir(out) / f"{NAME}.png")
 
 
-def _overlay(ax, results: dict, radius_m: float) -> None:
+def _overlay(ax, results: dict, radius_m: float, color: str) -> None:
     from matplotlib.patches import Circle
 
     x, y, _ = results["uav_m"]
-    ax.add_patch(Circle((x, y), radius_m, fill=False, ls="--", color="black", lw=1))
-    ax.plot(x, y, marker="x", color="black", ms=7)
+    ax.add_patch(Circle((x, y), radius_m, fill=False, ls="--", color=color, lw=1))
+    ax.plot(x, y, marker="x", color=color, ms=7)
     rank = {int(k): i + 1 for i, k in enumerate(results["schedule"])}
     for k, (ux, uy, _) in enumerate(results["users_m"]):
+        ax.plot(ux, uy, marker="^", color="red", ms=4, ls="none")
         ax.annotate(
             str(rank[k]),
             (ux, uy),
@@ -125,4 +126,5 @@ def _overlay(ax, results: dict, radius_m: float) -> None:
             textcoords="offset points",
             ha="center",
             fontsize=7,
+            color=color,
         )

@@ -21,7 +21,7 @@ from experiments.common import Budget, out_dir, showcase_flyer, write_csv
 from skytwin.config import Config
 
 NAME = "fig_trajectory"
-TRIES = 20
+TRIES = 10
 
 
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
@@ -97,7 +97,14 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
 
     out = out_dir(out)
     m = results["metrics"]
-    outcome = f"completed in {m['mission_time_s']:.1f} s" if m["completed"] else "NOT completed"
+    outcome = (
+        f"completed in {m['mission_time_s']:.1f} s"
+        if m["completed"]
+        else (
+            f"NOT completed, {m['gus_served']}/{len(results['record'].served)} GUs served "
+            f"(none of {results['tried']} scenarios completed)"
+        )
+    )
     title = f"{results['method']}, held-out scenario {results['scenario']}: {outcome}"
     views = [
         plot_trajectory_2d(results["record"], out / f"{NAME}_2d.png", title=title),

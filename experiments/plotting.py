@@ -72,7 +72,11 @@ def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, t
         ax_t.errorbar(x + dodge, y, yerr=np.nan_to_num(ci), capsize=3, ms=5, **st)
         x, rate, _ = _series(rows, knob, method, "completion_rate")
         ax_c.plot(x, 100 * rate, ms=5, **st)
-    ax_t.set(xlabel=xlabel, ylabel="mission time [s] (failed = 600 s limit)")
+    limit_s = max(number(_text(r.get("limit_s"))) for r in rows)
+    if limit_s == limit_s:  # the episode limit, where every failed mission sits
+        ax_t.axhline(limit_s, color="0.5", lw=0.8, ls="--")
+        ax_t.set_ylim(0, 1.08 * limit_s)
+    ax_t.set(xlabel=xlabel, ylabel="mission time [s] (failed = episode limit, dashed)")
     ax_t.set_title("(a) mean mission time, 95% CI", fontsize=10)
     ax_c.set(xlabel=xlabel, ylabel="missions completed [%]", ylim=(-3, 103))
     ax_c.set_title("(b) completion rate (all GUs served, no crash)", fontsize=10)

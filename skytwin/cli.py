@@ -250,7 +250,7 @@ _FIGURE_HELP = (
 @app.command()
 def figure(
     name: str = typer.Argument(..., help=_FIGURE_HELP),
-    out: str = typer.Option("results/figures", help="output folder (PNG + CSV)"),
+    out: str = typer.Option(None, help="output folder (default: the repo's results/figures)"),
     scenarios: int = typer.Option(50, min=1, help="held-out scenarios per sweep point"),
     points: int = typer.Option(None, min=1, help="sweep points (default: the whole grid)"),
     backend: str = typer.Option("local", help="local (process pool) or ray"),
@@ -286,7 +286,7 @@ def reproduce(
     backend: str = typer.Option("local", help="local (process pool) or ray"),
     address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
     workers: int = typer.Option(None, min=1, help="processes / local Ray CPUs (default: all)"),
-    out: str = typer.Option("results/figures", help="output folder (PNG + CSV)"),
+    out: str = typer.Option(None, help="output folder (default: the repo's results/figures)"),
     scenarios: int = typer.Option(50, min=1, help="held-out scenarios per sweep point"),
     points: int = typer.Option(None, min=1, help="sweep points (default: what fits 25 min)"),
     steps: int = typer.Option(None, min=1, help="with --retrain: env steps per method"),
