@@ -99,3 +99,16 @@ def test_cli_bad_input_exits_2_with_a_message(tmp_path):
     assert res.exit_code == 2 and "no training log" in res.output
     res = runner.invoke(app, ["reproduce", "--backend", "spark", "--only", "convergence"])
     assert res.exit_code == 2 and "backend" in res.output
+
+
+def test_retrain_writes_policies_and_logs_the_figures_then_use(tmp_path):
+    from pathlib import Path
+
+    from experiments.retrain import retrain_all
+
+    budget = retrain_all(Budget(workers=1), steps=100, echo=lambda _: None, runs_dir=tmp_path)
+    assert set(budget.policies) == set(LEARNED_METHODS)
+    assert all(Path(p).exists() for p in budget.policies.values())
+    made = make_figure("convergence", out=tmp_path / "fig", budget=budget)
+    rows = read_csv(tmp_path / "fig" / "fig_convergence.csv")
+    assert made["png"].exists() and {r["method"] for r in rows} == set(LEARNED_METHODS)
