@@ -57,12 +57,49 @@ def convergence_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+PAIRS = (("dt-td3", "td3"), ("dt-ddpg", "ddpg"), ("td3", "ddpg"), ("dt-td3", "dt-ddpg"))
+"""(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
+
+
+def _mean_ci(row: dict, key: str) -> tuple[float, float]:
+    ci = number(row[key.replace("_mean", "_ci95")])
+    return number(row[key]), (ci if ci == ci else 0.0)
+
+
+def claims(rows: list[dict], knob: str) -> list[str]:
+    """The paper's sweep claims checked point by point on the capped mean mission time.
+
+    For each pair (a, b) of :data:`PAIRS`: at how many points a is faster than b and
+    whether the CIs separate; for each method, the change from the first to the last
+    point (the paper: every curve rises).
+    """
+    key = "mission_time_capped_s_mean"
+    cell = {(number(r[knob]), r["method"]): r for r in rows}
+    points = sorted({number(r[knob]) for r in rows})
+    lines = []
+    for a, b in PAIRS:
+        if (points[0], a) not in cell or (points[0], b) not in cell:
+            continue
+        wins = clear = 0
+        for p in points:
+            (ta, ca), (tb, cb) = (_mean_ci(cell[(p, m)], key) for m in (a, b))
+            wins += ta < tb
+            clear += ta + ca < tb - cb
+        lines.append(f"{a} faster than {b}: {wins}/{len(points)} points ({clear} with CIs apart)")
+    for m in dict.fromkeys(r["method"] for r in rows):
+        first, last = number(cell[(points[0], m)][key]), number(cell[(points[-1], m)][key])
+        lines.append(f"{m}: {first:.1f} s at {points[0]:g} -> {last:.1f} s at {points[-1]:g}")
+    return lines
+
+
 def main(folder: Path = FIGURES_DIR) -> None:
-    """Print every table whose CSV exists in ``folder``."""
+    """Print every table whose CSV exists in ``folder``, and the claim checks."""
     for name, knob in SWEEPS.items():
         path = folder / f"{name}.csv"
         if path.exists():
-            print(f"### {name}\n\n{sweep_table(read_csv(path), knob)}\n")
+            rows = read_csv(path)
+            print(f"### {name}\n\n{sweep_table(rows, knob)}\n")
+            print("\n".join(f"- {line}" for line in claims(rows, knob)) + "\n")
     path = folder / "fig_convergence_summary.csv"
     if path.exists():
         print(f"### fig_convergence\n\n{convergence_table(read_csv(path))}\n")
