@@ -233,13 +233,18 @@ def fly_chunk(task: SweepTask) -> list[dict]:
     """Fly one task's scenarios with :func:`skytwin.evaluate.evaluate` in this process.
 
     A scenario that raises (say, a city that cannot be generated) gives a row with
-    ``error`` set and ``completed`` False instead of failing the whole sweep.
+    ``error`` set and ``completed`` False instead of failing the whole sweep. Each row
+    gets ``fly_s``, the task's wall time per scenario [s] (what a mission costs).
     """
+    import time
+
     from skytwin.evaluate import evaluate
 
     cfg = from_dict(task.config)
+    start = time.perf_counter()
     try:
-        return evaluate(task.method, cfg, task.indices, task.policy, workers=1)["scenarios"]
+        rows = evaluate(task.method, cfg, task.indices, task.policy, workers=1)["scenarios"]
+        return [r | {"fly_s": (time.perf_counter() - start) / len(rows)} for r in rows]
     except Exception as exc:  # noqa: BLE001 - isolate the failing scenario below
         if len(task.indices) == 1:
             return [_error_row(task.indices[0], exc)]
@@ -316,6 +321,7 @@ def summarize(knob: str, value: float, method: str, rows: list[dict], limit_s: f
         "averted_mean": agg.get("averted_mean"),
         "crashes_total": agg.get("crashes_total", 0),
         "path_length_m_mean": agg.get("path_length_m_mean"),
+        "fly_s_mean": mean_ci(r.get("fly_s") for r in rows)[0],
     }
 
 

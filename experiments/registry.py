@@ -95,26 +95,41 @@ def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: list[s
 
     The probe flies the first chunk of scenarios of every method on the paper's default
     scenario (10 GUs, 8 buildings, 10 Mbit), which the data-size and GU sweeps reuse
-    when their grid holds it. A scenario point is taken to cost 1.2 x the probe's wall
-    time x scenarios / chunk (20 GUs or dense cities fly longer); the points are the
-    most in ``POINTS_RANGE`` whose distinct scenarios fit.
+    when their grid holds it, and measures each method's cost per mission. A scenario
+    point is taken to cost 1.2 x (the methods' summed cost per mission) x scenarios /
+    workers (20 GUs or dense cities fly longer); the points are the most in
+    ``POINTS_RANGE`` whose distinct scenarios fit. If even the fewest do not fit, the
+    variants beyond the paper are left out of the sweeps first.
 
     Returns:
-        ``{"points", "probe_s", "point_s", "scenario_points"}``.
+        ``{"points", "methods", "probe_s", "point_s", "scenario_points", "mission_s"}``.
     """
-    from experiments.common import run_sweep, with_budget
+    import os
+
+    from experiments.common import SWEEP_METHODS, run_sweep, sweep_methods, with_budget
 
     probe = with_budget(budget, scenarios=min(budget.chunk, budget.scenarios))
     start = time.perf_counter()
-    run_sweep(cfg, "data_mbit", [cfg.mission.data_mbit], probe)
+    rows = run_sweep(cfg, "data_mbit", [cfg.mission.data_mbit], probe)
     probe_s = time.perf_counter() - start
-    point_s = 1.2 * probe_s * budget.scenarios / probe.scenarios
+    mission_s = {r["method"]: r["fly_s_mean"] for r in rows}
+    workers = budget.workers or os.cpu_count() or 1
+    methods = sweep_methods(budget)
     low, high = POINTS_RANGE
-    for points in range(high, low - 1, -1):
-        n = distinct_points(cfg, sweeps, points)
-        if n * point_s <= seconds_left - probe_s or points == low:
-            break
-    return {"points": points, "probe_s": probe_s, "point_s": point_s, "scenario_points": n}
+    for keep in (methods, tuple(m for m in methods if m in SWEEP_METHODS)):
+        point_s = 1.2 * sum(mission_s[m] for m in keep) * budget.scenarios / workers
+        for points in range(high, low - 1, -1):
+            n = distinct_points(cfg, sweeps, points)
+            if n * point_s <= seconds_left - probe_s:
+                return _plan(points, keep, probe_s, point_s, n, mission_s)
+    return _plan(low, keep, probe_s, point_s, distinct_points(cfg, sweeps, low), mission_s)
+
+
+def _plan(points, methods, probe_s, point_s, n, mission_s) -> dict:
+    return {"points": points, "methods": methods, "probe_s": probe_s, "point_s": point_s} | {
+        "scenario_points": n,
+        "mission_s": mission_s,
+    }
 
 
 def reproduce(
@@ -150,7 +165,7 @@ def reproduce(
                 f"sweeps: {plan['points']} points each, {plan['scenario_points']} scenarios "
                 f"(a point ~{plan['point_s']:.0f} s, {left:.0f} s left)"
             )
-            budget = with_budget(budget, points=plan["points"])
+            budget = with_budget(budget, points=plan["points"], methods=plan["methods"])
         made.append(make_figure(name, cfg, out=out, budget=budget))
         echo(f"{made[-1]['name']}: {made[-1]['seconds']:.0f} s")
         points = budget.points if name in SWEEPS else ""

@@ -23,6 +23,11 @@ def policies(tmp_path_factory):
     return {"dt-td3": str(save_policy(agent, folder / "dt-td3.pt", {"note": "untrained"}))}
 
 
+def _untimed(rows):
+    """Sweep rows without the measured cost per mission (the one thing that may differ)."""
+    return [{k: v for k, v in r.items() if k != "fly_s_mean"} for r in rows]
+
+
 def _budget(policies, **kw):
     base = dict(scenarios=3, points=2, methods=("dt-td3", "planner-twin"), workers=1, chunk=2)
     return Budget(policies=policies, **{**base, **kw})
@@ -55,7 +60,7 @@ def test_local_pool_and_serial_sweeps_agree(tmp_path, policies):
     pool = make_figure("users", cfg=CFG, out=tmp_path / "b", budget=with_budget(budget, workers=2))[
         "results"
     ]
-    assert serial == pool
+    assert _untimed(serial) == _untimed(pool)
 
 
 def test_ray_backend_flies_the_same_sweep_on_a_local_two_cpu_instance(tmp_path, policies):
@@ -64,7 +69,8 @@ def test_ray_backend_flies_the_same_sweep_on_a_local_two_cpu_instance(tmp_path, 
     serial = make_figure("obstacles", cfg=CFG, out=tmp_path / "a", budget=budget)["results"]
     _FLOWN.clear()
     on_ray = with_budget(budget, backend="ray", workers=2)
-    assert make_figure("obstacles", cfg=CFG, out=tmp_path / "b", budget=on_ray)["results"] == serial
+    flown = make_figure("obstacles", cfg=CFG, out=tmp_path / "b", budget=on_ray)["results"]
+    assert _untimed(flown) == _untimed(serial)
 
 
 def test_state_figure_keeps_the_slot_and_the_channels(tmp_path, policies):
@@ -105,10 +111,12 @@ def test_reproduce_plans_the_sweep_points_from_a_measured_probe(policies):
 
     budget = _budget(policies, methods=("planner-twin",), scenarios=4, chunk=2, points=None)
     sweeps = ["datasize", "users", "obstacles"]
+    _FLOWN.clear()  # the first probe flies; the second reuses its missions
     tight = plan_points(CFG, budget, seconds_left=0.0, sweeps=sweeps)
     roomy = plan_points(CFG, budget, seconds_left=1e6, sweeps=sweeps)
     assert (tight["points"], roomy["points"]) == POINTS_RANGE
-    # a point flies scenarios / chunk = 2 probes' worth of missions, with 20% margin
-    assert roomy["point_s"] == pytest.approx(2 * 1.2 * roomy["probe_s"])
+    # a point: 1.2 x cost per mission x scenarios / workers (one worker here)
+    assert roomy["point_s"] == pytest.approx(1.2 * roomy["mission_s"]["planner-twin"] * 4)
+    assert 0 < tight["mission_s"]["planner-twin"] < tight["probe_s"]  # 2 missions in the probe
     # 5 data sizes + 4 GU counts + 5 ratios, the default scenario (10 Mbit, 10 GUs) shared
     assert roomy["scenario_points"] == 13 and tight["scenario_points"] == 6
