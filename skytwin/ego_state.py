@@ -14,10 +14,23 @@ target      3     (dx, dy) to the target GU / area size, horizontal distance / d
 next        2     (dx, dy) to the GU after it in the schedule / area size (0 if none)
 uav         3     x / size_x, y / size_y, z / z_max, each mapped to [-1, 1]
 progress    2     share of GUs served (to [-1, 1]); 1 if a target exists else -1
+memory      5     last slot blocked (averted or crashed: +1, else -1), consecutive
+                  blocked slots min(n, 10) / 5 - 1, the last (egocentric) action
 local map   225   15 x 15 cells around the UAV (+-75 m at 10 m cells) of the heights the
                   shield knows (mode-dependent, ``sim.state_height_m()``): (h - z) / 50 m
                   clipped to [-1, 1]; cells outside the area are +1 (a wall)
 ==========  ====  ===========================================================
+
+The ``*-ego`` methods also fly in an egocentric action frame (:class:`EgoWrapper`): the
+third action component is the horizontal heading *relative to the bearing of the target
+GU*, psi_hor = bearing + pi * a_3 (a_3 = 0 heads straight for the target), instead of
+the absolute psi_hor = pi * (a_3 + 1). Speed and vertical angle are unchanged. Without
+it, the tanh actor's absolute heading saturated at -1 (due +x) early in training and
+stayed there (observed in the first 11 500 steps of a dt-td3-ego run). The memory
+entries exist because a blocked move leaves the UAV, and so the rest of the state,
+where it was: a deterministic memoryless policy then repeats the vetoed action for
+the rest of the episode (observed: 400+ averted slots per mission); with them the state
+changes while blocked and the policy can learn to try something else.
 
 It reads only what the paper's state shows (the GUs, the schedule, the UAV position and
 the shield's height map, which in ``snapshot`` mode is the latest sensing only); never
@@ -34,12 +47,21 @@ from gymnasium import spaces
 
 HALF_WINDOW_CELLS = 7
 HEIGHT_SCALE_M = 50.0
-N_SCALARS = 10
+N_MEMORY = 5
+N_SCALARS = 10 + N_MEMORY
+STUCK_CAP = 10
+FRESH_MEMORY = np.array([-1.0, -1.0, 0.0, 0.0, 0.0], dtype=np.float32)
 
 
 def ego_dim() -> int:
-    """Length of the ego vector: 10 scalars and the (2W+1)^2 local map."""
+    """Length of the ego vector: 15 scalars and the (2W+1)^2 local map."""
     return N_SCALARS + (2 * HALF_WINDOW_CELLS + 1) ** 2
+
+
+def memory_entries(blocked: bool, stuck_slots: int, action: np.ndarray) -> np.ndarray:
+    """(5,) memory part: blocked flag, consecutive blocked slots, last action."""
+    head = [1.0 if blocked else -1.0, min(stuck_slots, STUCK_CAP) / (STUCK_CAP / 2) - 1.0]
+    return np.concatenate([head, np.clip(action, -1.0, 1.0)]).astype(np.float32)
 
 
 def _next_targets(schedule: np.ndarray, served: np.ndarray) -> list[int]:
@@ -68,8 +90,13 @@ def local_window(height_m: np.ndarray, pos_m: np.ndarray, cell_m: np.ndarray) ->
     return padded[ix : ix + 2 * w + 1, iy : iy + 2 * w + 1]
 
 
-def ego_vector(sim: Any) -> np.ndarray:
-    """The (ego_dim(),) float32 state of a ``skytwin.simulator.Simulator``."""
+def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY) -> np.ndarray:
+    """The (ego_dim(),) float32 state of a ``skytwin.simulator.Simulator``.
+
+    Args:
+        sim: the simulator.
+        memory: (5,) :func:`memory_entries` of the last slot (fresh at the start).
+    """
     cfg = sim.cfg
     size = np.array([cfg.area.size_x_m, cfg.area.size_y_m])
     pos = np.asarray(sim.position_m, dtype=float)
@@ -86,18 +113,56 @@ def ego_vector(sim: Any) -> np.ndarray:
     out[7] = 2.0 * pos[2] / cfg.uav.z_max_m - 1.0
     out[8] = 2.0 * served.mean() - 1.0
     out[9] = 1.0 if ks else -1.0
+    out[10:N_SCALARS] = memory
     cell = np.array([cfg.area.cell_x_m, cfg.area.cell_y_m])
     out[N_SCALARS:] = local_window(np.asarray(sim.state_height_m()), pos, cell).ravel()
     return np.clip(out, -1.0, 1.0)
 
 
-class EgoObservation(gym.ObservationWrapper):
-    """Replace the env's (2, m, n) maps by :func:`ego_vector` of its simulator."""
+def target_bearing_rad(sim: Any) -> float:
+    """Horizontal bearing from the UAV to the target GU [rad] (0 when none is left)."""
+    k = sim.target_user()
+    if k < 0:
+        return 0.0
+    d = np.asarray(sim.scene.users_m[k][:2]) - np.asarray(sim.position_m[:2])
+    return float(np.arctan2(d[1], d[0]))
+
+
+def absolute_action(action: np.ndarray, bearing_rad: float) -> np.ndarray:
+    """The env's action for an egocentric one: heading pi * a_3 from ``bearing_rad``.
+
+    Args:
+        action: (3,) egocentric action in [-1, 1].
+        bearing_rad: bearing of the target GU [rad].
+
+    Returns:
+        (3,) float32 env action; the env maps a_3 to psi_hor = pi * (a_3 + 1).
+    """
+    a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+    psi = (bearing_rad + np.pi * a[2]) % (2.0 * np.pi)
+    return np.array([a[0], a[1], psi / np.pi - 1.0], dtype=np.float32)
+
+
+class EgoWrapper(gym.Wrapper):
+    """The ego state and the egocentric heading around a ``skytwin/Lawn-v0`` env."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self.observation_space = spaces.Box(-1.0, 1.0, (ego_dim(),), np.float32)
+        self._stuck = 0
 
-    def observation(self, observation: np.ndarray) -> np.ndarray:
-        """The ego vector of the current slot (the maps are ignored)."""
-        return ego_vector(self.env.unwrapped.sim)
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
+        """Reset the env and the memory; the ego vector of the start."""
+        _, info = self.env.reset(**kwargs)
+        self._stuck = 0
+        return ego_vector(self.env.unwrapped.sim), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Fly the egocentric ``action``; the next ego vector and the env's step."""
+        sim = self.env.unwrapped.sim
+        env_action = absolute_action(action, target_bearing_rad(sim))
+        _, reward, terminated, truncated, info = self.env.step(env_action)
+        blocked = bool(info.get("averted") or info.get("crash"))
+        self._stuck = self._stuck + 1 if blocked else 0
+        memory = memory_entries(blocked, self._stuck, np.asarray(action, dtype=float))
+        return ego_vector(sim, memory), reward, terminated, truncated, info

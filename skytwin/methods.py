@@ -20,8 +20,9 @@ name               kind        shield    what it is
 
 The ``*-ego`` methods are our documented change, not the paper's: the same world,
 shield, schedule and reward, but the state is the short vector of
-:mod:`skytwin.ego_state` read by the ``mlp`` preset, because the paper's conv state
-trains too slowly on this project's 2-core CPU (see that module).
+:mod:`skytwin.ego_state` read by the ``mlp`` preset, and the heading is steered
+relative to the target GU's bearing, because the paper's conv state trains too slowly
+on this project's 2-core CPU (see that module).
 
 With DT the shield and the state use the twin map (``twin``); without DT only the most
 recent sensing (``snapshot``). A learned method's shipped policy lies in
@@ -39,7 +40,8 @@ import numpy as np
 from skytwin.config import Config
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-MODELS_DIR = REPO_ROOT / "models"
+MODELS_DIR = REPO_ROOT / "models" if (REPO_ROOT / "models").is_dir() else Path("models")
+"""Shipped policies: ``models/`` of the source tree (editable install), else ./models."""
 
 
 class MethodError(ValueError):
@@ -156,9 +158,9 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
 
     env = gymnasium.make("skytwin/Lawn-v0", shield=method.shield, config=cfg, **kwargs)
     if method.state == "ego":
-        from skytwin.ego_state import EgoObservation
+        from skytwin.ego_state import EgoWrapper
 
-        env = EgoObservation(env)
+        env = EgoWrapper(env)
     return env
 
 
@@ -266,5 +268,11 @@ def load_agent_policy(path: str | Path) -> AgentPolicy:
     act_space = spaces.Box(-1.0, 1.0, (int(state["action_dim"]),), np.float32)
     with torch.random.fork_rng(devices=[]):
         nets = make_networks(state["preset"], obs_space, act_space, n_critics=1)
-    nets.actor.load_state_dict(state["actor"])
+    try:
+        nets.actor.load_state_dict(state["actor"])
+    except RuntimeError as err:
+        raise MethodError(
+            f"policy file {str(path)!r} does not fit the current {state['preset']!r} networks "
+            f"(trained with another version of the preset?): {str(err)[:160]}"
+        ) from err
     return AgentPolicy(nets.stem, nets.actor.eval(), obs_space.shape, state.get("meta", {}))

@@ -362,3 +362,40 @@ def _loop(run: _Run, logs: _Logs) -> None:
         if run.counters.episode % run.spec.checkpoint_every == 0:
             run.checkpoint()
     bar.close()
+
+
+def ship_run(
+    name: str,
+    run_dir: str | Path,
+    models_dir: str | Path = "models",
+    logs_dir: str | Path = "results/train",
+) -> dict[str, Any]:
+    """Copy a run's deployable outputs into the repository.
+
+    Writes ``models/<name>.pt`` (the run's ``policy.pt``: actor weights only),
+    ``models/<name>.json`` (how it was trained: the record stored in the policy file,
+    plus the run's final ``policy.json`` when the run has finished) and
+    ``results/train/<name>.csv`` / ``<name>_eval.csv`` (the per-episode and validation logs).
+
+    Returns:
+        The JSON record written.
+    """
+    import shutil
+
+    run_dir, models_dir, logs_dir = Path(run_dir), Path(models_dir), Path(logs_dir)
+    models_dir.mkdir(parents=True, exist_ok=True)
+    logs_dir.mkdir(parents=True, exist_ok=True)
+    policy = torch.load(run_dir / "policy.pt", map_location="cpu", weights_only=True)
+    final = run_dir / "policy.json"
+    record = {"policy_meta": policy["meta"], "finished": final.exists()}
+    if final.exists():
+        record["run"] = json.loads(final.read_text(encoding="utf-8"))
+    shutil.copyfile(run_dir / "policy.pt", models_dir / f"{name}.pt")
+    for src, dst in (("train.csv", f"{name}.csv"), ("eval.csv", f"{name}_eval.csv")):
+        if (run_dir / src).exists():
+            shutil.copyfile(run_dir / src, logs_dir / dst)
+    summary = record.get("run", policy["meta"])
+    keys = ("method", "seed", "steps", "episodes", "updates", "wall_time_s", "config")
+    record = {k: summary[k] for k in keys} | record
+    (models_dir / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n", "utf-8")
+    return record
