@@ -1,7 +1,7 @@
 """``skytwin reproduce --retrain``: train the four learned methods afresh, then plot.
 
-Each method trains as its shipped policy was trained (the ``run`` record in
-``models/<method>.json``: steps, seed, preset, update frequency, ...; the defaults of
+Each method trains as its shipped policy was trained (the run record in
+``models/<method>.json``: steps, seed, preset, update frequency, wall-time cap, ...; the defaults of
 :class:`skytwin.training.RunSpec` where there is no record), ``steps`` overriding the
 length. Runs go to ``runs/reproduce/<method>/`` and train in parallel on the budget's
 backend (one method per worker, one torch thread each); a run folder that already
@@ -31,10 +31,19 @@ def shipped_spec(method: str, steps: int | None = None) -> Any:
     from skytwin.training import RunSpec
 
     path = MODELS_DIR / f"{method}.json"
+    record = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
     known = {f.name for f in dataclasses.fields(RunSpec)}
-    run = json.loads(path.read_text(encoding="utf-8")).get("run", {}) if path.exists() else {}
+    run = _run_record(record)
     spec = RunSpec(**{k: v for k, v in run.items() if k in known})
     return replace(spec, steps=steps) if steps else spec
+
+
+def _run_record(record: dict) -> dict:
+    """The RunSpec fields of a ``models/<method>.json`` (``skytwin.training.ship_run``)."""
+    for holder in (record.get("run"), record.get("policy_meta"), record):
+        if isinstance(holder, dict) and isinstance(holder.get("run"), dict):
+            return holder["run"]
+    return {}
 
 
 def _train_one(task: tuple[str, int | None, str]) -> dict:

@@ -112,3 +112,19 @@ def test_retrain_writes_policies_and_logs_the_figures_then_use(tmp_path):
     made = make_figure("convergence", out=tmp_path / "fig", budget=budget)
     rows = read_csv(tmp_path / "fig" / "fig_convergence.csv")
     assert made["png"].exists() and {r["method"] for r in rows} == set(LEARNED_METHODS)
+
+
+def test_retrain_reads_the_run_record_of_the_shipped_model(tmp_path, monkeypatch):
+    import json
+
+    from experiments import retrain
+
+    monkeypatch.setattr(retrain, "MODELS_DIR", tmp_path)
+    run = {"steps": 7, "train_freq": 3, "max_minutes": 1.5, "not_a_field": 1}
+    (tmp_path / "td3.json").write_text(json.dumps({"policy_meta": {"run": run}}))
+    spec = retrain.shipped_spec("td3")
+    assert (spec.steps, spec.train_freq, spec.max_minutes) == (7, 3, 1.5)
+    assert retrain.shipped_spec("td3", steps=11).steps == 11
+    finished = {"run": {"run": {**run, "steps": 9}}, "policy_meta": {"run": run}}
+    (tmp_path / "td3.json").write_text(json.dumps(finished))
+    assert retrain.shipped_spec("td3").steps == 9
