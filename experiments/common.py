@@ -233,18 +233,22 @@ def fly_chunk(task: SweepTask) -> list[dict]:
     """Fly one task's scenarios with :func:`skytwin.evaluate.evaluate` in this process.
 
     A scenario that raises (say, a city that cannot be generated) gives a row with
-    ``error`` set and ``completed`` False instead of failing the whole sweep. Each row
+    ``error`` set and ``completed`` False instead of failing the whole sweep; a
+    missing or unusable policy (``MethodError``) stops it. Each row
     gets ``fly_s``, the task's wall time per scenario [s] (what a mission costs).
     """
     import time
 
     from skytwin.evaluate import evaluate
+    from skytwin.methods import MethodError
 
     cfg = from_dict(task.config)
     start = time.perf_counter()
     try:
         rows = evaluate(task.method, cfg, task.indices, task.policy, workers=1)["scenarios"]
         return [r | {"fly_s": (time.perf_counter() - start) / len(rows)} for r in rows]
+    except MethodError:
+        raise  # a missing or unusable policy fails every scenario: stop the sweep
     except Exception as exc:  # noqa: BLE001 - isolate the failing scenario below
         if len(task.indices) == 1:
             return [_error_row(task.indices[0], exc)]

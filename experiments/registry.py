@@ -113,6 +113,7 @@ def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: list[s
     rows = run_sweep(cfg, "data_mbit", [cfg.mission.data_mbit], probe)
     probe_s = time.perf_counter() - start
     mission_s = {r["method"]: r["fly_s_mean"] for r in rows}
+    mission_s = {m: (s if s == s else 0.0) for m, s in mission_s.items()}  # nan: all errors
     workers = budget.workers or os.cpu_count() or 1
     methods = sweep_methods(budget)
     low, high = POINTS_RANGE

@@ -120,3 +120,11 @@ def test_reproduce_plans_the_sweep_points_from_a_measured_probe(policies):
     assert 0 < tight["mission_s"]["planner-twin"] < tight["probe_s"]  # 2 missions in the probe
     # 5 data sizes + 4 GU counts + 5 ratios, the default scenario (10 Mbit, 10 GUs) shared
     assert roomy["scenario_points"] == 13 and tight["scenario_points"] == 6
+
+
+def test_a_missing_policy_stops_the_sweep_with_a_clear_error(tmp_path):
+    from skytwin.methods import MethodError
+
+    budget = _budget({"dt-td3": str(tmp_path / "missing.pt")}, methods=("dt-td3",), points=1)
+    with pytest.raises(MethodError, match="missing.pt"):
+        make_figure("datasize", cfg=CFG, out=tmp_path, budget=budget)
