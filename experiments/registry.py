@@ -167,6 +167,9 @@ def reproduce(
                 f"(a point ~{plan['point_s']:.0f} s, {left:.0f} s left)"
             )
             budget = with_budget(budget, points=plan["points"], methods=plan["methods"])
+            costs = " ".join(f"{m}={c:.2f}" for m, c in plan["mission_s"].items())
+            log.append({"figure": "plan", "seconds": round(plan["probe_s"], 1)})
+            log[-1] |= {"points": plan["points"], "png": f"s/mission: {costs}"}
         made.append(make_figure(name, cfg, out=out, budget=budget))
         echo(f"{made[-1]['name']}: {made[-1]['seconds']:.0f} s")
         points = budget.points if name in SWEEPS else ""
