@@ -169,7 +169,7 @@ def reproduce(
             budget = with_budget(budget, points=plan["points"], methods=plan["methods"])
             costs = " ".join(f"{m}={c:.2f}" for m, c in plan["mission_s"].items())
             log.append({"figure": "plan", "seconds": round(plan["probe_s"], 1)})
-            log[-1] |= {"points": plan["points"], "png": f"s/mission: {costs}"}
+            log[-1] |= {"points": plan["points"], "note": f"probe, s per mission: {costs}"}
         made.append(make_figure(name, cfg, out=out, budget=budget))
         echo(f"{made[-1]['name']}: {made[-1]['seconds']:.0f} s")
         points = budget.points if name in SWEEPS else ""
