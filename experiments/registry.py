@@ -141,11 +141,12 @@ def reproduce(
     steps: int | None = None,
     echo=print,
     cfg: Config | None = None,
+    minutes: float = REPRODUCE_MINUTES,
 ) -> list[dict[str, Any]]:
     """Make every figure of ``names`` in turn (after retraining, with ``retrain``).
 
     With ``budget.points`` None the sweeps get as many points as fit the rest of
-    ``REPRODUCE_MINUTES`` (:func:`plan_points`). Prints a line per figure and keeps
+    ``minutes`` (:func:`plan_points`). Prints a line per figure and keeps
     ``<out>/reproduce_log.csv`` (figure, seconds, points, PNG, the run's seconds so far)
     up to date.
     """
@@ -160,7 +161,7 @@ def reproduce(
     made, log = [], []
     for name in sorted(names, key=lambda n: n in SWEEPS):  # sweeps last, planned
         if name in SWEEPS and budget.points is None:
-            left = REPRODUCE_MINUTES * 60 - (time.perf_counter() - start)
+            left = minutes * 60 - (time.perf_counter() - start)
             plan = plan_points(cfg, budget, left, [n for n in names if n in SWEEPS])
             echo(
                 f"sweeps: {plan['points']} points each, {plan['scenario_points']} scenarios "

@@ -288,7 +288,8 @@ def reproduce(
     workers: int = typer.Option(None, min=1, help="processes / local Ray CPUs (default: all)"),
     out: str = typer.Option(None, help="output folder (default: the repo's results/figures)"),
     scenarios: int = typer.Option(50, min=1, help="held-out scenarios per sweep point"),
-    points: int = typer.Option(None, min=1, help="sweep points (default: what fits 25 min)"),
+    points: int = typer.Option(None, min=1, help="sweep points (default: what fits --minutes)"),
+    minutes: float = typer.Option(25.0, min=1.0, help="wall time the sweep points are planned for"),
     steps: int = typer.Option(None, min=1, help="with --retrain: env steps per method"),
     only: str = typer.Option(None, help="comma-separated figure names (default: all)"),
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
@@ -306,7 +307,14 @@ def reproduce(
     budget = _budget(scenarios, points, backend, workers, address, models, logs)
     start = time.perf_counter()
     made = _guard(
-        registry.reproduce, names, out, budget, retrain=retrain, steps=steps, echo=typer.echo
+        registry.reproduce,
+        names,
+        out,
+        budget,
+        retrain=retrain,
+        steps=steps,
+        echo=typer.echo,
+        minutes=minutes,
     )
     typer.echo(f"reproduce: {len(made)} figures in {time.perf_counter() - start:.0f} s")
 
