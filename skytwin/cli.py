@@ -71,6 +71,13 @@ _METHOD_HELP = (
 )
 
 
+def _one_torch_thread() -> None:
+    """Batch-1 inference of small networks: one thread is fastest and never oversubscribes."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def _method_or_fail(name: str):
     from skytwin.methods import MethodError, get_method
 
@@ -171,6 +178,7 @@ def evaluate(
     from skytwin.methods import MethodError
     from skytwin.world.city import SceneGenerationError
 
+    _one_torch_thread()
     m = _method_or_fail(method)
     try:
         indices = parse_seeds(seeds)
@@ -200,6 +208,7 @@ def mission(
     from skytwin.mission import run_mission
     from skytwin.world.city import SceneGenerationError
 
+    _one_torch_thread()
     m = _method_or_fail(method)
     try:
         result = run_mission(m, seed, out, animate, policy)

@@ -1,0 +1,71 @@
+"""`skytwin evaluate` and `skytwin mission` with the shipped policies; exit code 2 on bad input."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from skytwin.cli import app
+from skytwin.methods import MODELS_DIR
+
+RUNNER = CliRunner()
+AGG = {
+    "completion_rate",
+    "mission_time_s_mean",
+    "served_mean",
+    "averted_mean",
+    "crashes_total",
+    "path_length_m_mean",
+    "missions",
+}
+
+
+def test_shipped_policies_exist():
+    for name in ("dt-td3", "td3", "dt-ddpg", "ddpg"):
+        assert (MODELS_DIR / f"{name}.pt").stat().st_size < 5 * 2**20, name
+        record = json.loads((MODELS_DIR / f"{name}.json").read_text())
+        assert {"config", "seed", "steps", "episodes", "wall_time_s"} <= set(record)
+
+
+def test_evaluate_three_scenarios_json(tmp_path):
+    out = tmp_path / "eval.json"
+    args = ["evaluate", "--method", "dt-td3", "--seeds", "0:3", "--json", str(out)]
+    result = RUNNER.invoke(app, [*args, "--workers", "2"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(out.read_text())
+    assert set(data["aggregate"]) >= AGG and data["aggregate"]["missions"] == 3
+    assert [s["scenario"] for s in data["scenarios"]] == [0, 1, 2]
+    assert "dt-td3: 3 missions" in result.output
+
+
+def test_mission_cli_with_shipped_policy(tmp_path):
+    result = RUNNER.invoke(app, ["mission", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    for name in ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert json.loads((tmp_path / "metrics.json").read_text())["method"] == "dt-td3"
+    assert "dt-td3 mission on city 0" in result.output
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["evaluate", "--method", "sac"], "unknown method 'sac'"),
+        (["evaluate", "--method", "dt-td3", "--policy", "no/such.pt"], "no such file"),
+        (["evaluate", "--method", "dt-td3", "--buildings", "400", "--seeds", "0:1"], "building"),
+        (["evaluate", "--method", "dt-td3", "--seeds", "5:2"], "A:B"),
+        (["evaluate", "--method", "dt-td3", "--users", "0"], "n_users"),
+        (
+            ["evaluate", "--method", "dt-td3", "--buildings", "3", "--obstacle-ratio", "0.1"],
+            "not both",
+        ),
+        (["mission", "--method", "ppo"], "unknown method 'ppo'"),
+        (["mission", "--policy", "no/such.pt"], "no such file"),
+    ],
+)
+def test_bad_input_exits_2_without_traceback(args, message):
+    result = RUNNER.invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert "Traceback" not in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
