@@ -114,7 +114,10 @@ def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None
         done = terminated or truncated
         if on_step:
             on_step(env)
-    return {key: _plain(info.get(key)) for key in METRIC_KEYS}
+    metrics = {key: _plain(info.get(key)) for key in METRIC_KEYS}
+    if "substitutions" in info:  # the *-safe methods (skytwin.substitute)
+        metrics["substitutions"] = int(info["substitutions"])
+    return metrics
 
 
 def _plain(value: Any) -> Any:
@@ -178,8 +181,9 @@ def aggregate(rows: Sequence[dict]) -> dict:
     """
     done = [r for r in rows if r["completed"]]
     extra = {}
-    if rows and all("lower_bound_s" in r for r in rows):
-        extra["lower_bound_s_mean"] = _mean([r["lower_bound_s"] for r in rows])
+    for key in ("lower_bound_s", "substitutions"):
+        if rows and all(key in r for r in rows):
+            extra[f"{key}_mean"] = _mean([r[key] for r in rows])
     return extra | {
         "completion_rate": len(done) / len(rows) if rows else 0.0,
         "crash_free_rate": _mean([float(r["crashes"] == 0) for r in rows]),

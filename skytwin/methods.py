@@ -5,28 +5,33 @@ classical planner. Every method is used through the same :class:`Policy` interfa
 ``reset(env)`` then ``act(obs, env) -> action`` each slot, so evaluation and the
 mission command treat them alike.
 
-=================  ==========  ========  ===============================================
-name               kind        shield    what it is
-=================  ==========  ========  ===============================================
-``dt-td3``         learned     twin      the paper's DT-assisted SATD3TD (the proposal)
-``td3``            learned     snapshot  SATD3TD without DT
-``dt-ddpg``        learned     twin      DT-assisted SADDPG (TD3 with one critic, ...)
-``ddpg``           learned     snapshot  SADDPG without DT
-``planner-oracle`` planner     twin      full-knowledge reference (reads the true city)
-``planner-twin``   planner     twin      replans on the twin map (classical baseline)
-``dt-td3-ego``     learned     twin      dt-td3 on an egocentric vector state (ours)
-``td3-ego``        learned     snapshot  td3 on the same vector state (ours)
-=================  ==========  ========  ===============================================
+===================  =======  ========  ==============================================
+name                 kind     shield    what it is
+===================  =======  ========  ==============================================
+``dt-td3``           learned  twin      the paper's DT-assisted SATD3TD (the proposal)
+``td3``              learned  snapshot  SATD3TD without DT
+``dt-ddpg``          learned  twin      DT-assisted SADDPG (TD3 with one critic, ...)
+``ddpg``             learned  snapshot  SADDPG without DT
+``planner-oracle``   planner  twin      full-knowledge reference (reads the true city)
+``planner-twin``     planner  twin      replans on the twin map (classical baseline)
+``dt-td3-ego``       learned  twin      dt-td3 on an egocentric vector state (ours)
+``td3-ego``          learned  snapshot  td3 on the same vector state (ours)
+``dt-td3-ego-safe``  learned  twin      dt-td3-ego's policy, substituting shield (ours)
+``td3-ego-safe``     learned  snapshot  td3-ego's policy, substituting shield (ours)
+===================  =======  ========  ==============================================
+
+With DT the shield and the state use the twin map (``twin``); without DT only the most
+recent sensing (``snapshot``). A learned method's shipped policy lies in
+``models/<name>.pt`` at the repository root (the ``*-safe`` methods fly the policy of
+the method they extend).
 
 The ``*-ego`` methods are our documented change, not the paper's: the same world,
 shield, schedule and reward, but the state is the short vector of
 :mod:`skytwin.ego_state` read by the ``mlp`` preset, and the heading is steered
 relative to the target GU's bearing, because the paper's conv state trains too slowly
-on this project's 2-core CPU (see that module).
-
-With DT the shield and the state use the twin map (``twin``); without DT only the most
-recent sensing (``snapshot``). A learned method's shipped policy lies in
-``models/<name>.pt`` at the repository root.
+on this project's 2-core CPU (see that module). The ``*-safe`` methods fly the same
+trained policies through :mod:`skytwin.substitute`, a shield that replaces a vetoed
+move by a safe one instead of hovering.
 """
 
 from __future__ import annotations
@@ -72,6 +77,9 @@ class Method:
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
             vector of :mod:`skytwin.ego_state`, our change for the CPU budget).
         preset: the network preset it trains with by default.
+        substitute: fly through :class:`skytwin.substitute.SafeSubstitution` (a shield
+            that replaces a vetoed move by a safe one; deployment only, ours).
+        policy_name: the method whose shipped policy it flies (default: its own name).
     """
 
     name: str
@@ -82,6 +90,8 @@ class Method:
     description: str
     state: str = "maps"
     preset: str = "compact"
+    substitute: bool = False
+    policy_name: str | None = None
 
     @property
     def learned(self) -> bool:
@@ -91,7 +101,7 @@ class Method:
     @property
     def default_policy_path(self) -> Path:
         """``models/<name>.pt`` at the repository root (learned methods only)."""
-        return MODELS_DIR / f"{self.name}.pt"
+        return MODELS_DIR / f"{self.policy_name or self.name}.pt"
 
     def config(self, cfg: Config) -> Config:
         """The config the method flies with: ``cfg`` itself (no method changes the world)."""
@@ -134,6 +144,30 @@ METHODS: dict[str, Method] = {
             "ego",
             "mlp",
         ),
+        Method(
+            "dt-td3-ego-safe",
+            "learned",
+            "twin",
+            "td3",
+            None,
+            "dt-td3-ego's policy behind a substituting shield (our change)",
+            "ego",
+            "mlp",
+            substitute=True,
+            policy_name="dt-td3-ego",
+        ),
+        Method(
+            "td3-ego-safe",
+            "learned",
+            "snapshot",
+            "td3",
+            None,
+            "td3-ego's policy behind a substituting shield (our change)",
+            "ego",
+            "mlp",
+            substitute=True,
+            policy_name="td3-ego",
+        ),
     )
 }
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
@@ -157,6 +191,10 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
     import skytwin.env  # noqa: F401  (registers skytwin/Lawn-v0)
 
     env = gymnasium.make("skytwin/Lawn-v0", shield=method.shield, config=cfg, **kwargs)
+    if method.substitute:
+        from skytwin.substitute import SafeSubstitution
+
+        env = SafeSubstitution(env, cfg, method.shield)
     if method.state == "ego":
         from skytwin.ego_state import EgoWrapper
 
