@@ -39,6 +39,10 @@ TRAIN_DIR = REPO_ROOT / "results" / "train"
 LEARNED_METHODS = ("dt-td3", "td3", "dt-ddpg", "ddpg")
 PLANNERS = ("planner-oracle", "planner-twin")
 SWEEP_METHODS = LEARNED_METHODS + PLANNERS
+EXTRA_METHODS = ("dt-td3-ego", "td3-ego")
+"""Beyond the paper: the egocentric-state variants (a DT and a no-DT one), flown by the
+sweeps when their models are shipped, so the DT claim is also checked on policies that
+learned to fly within this machine's training budget."""
 STYLE = {
     "dt-td3": ("tab:red", "-", "o", "DT-assisted SATD3TD (dt-td3)"),
     "td3": ("tab:blue", "-", "s", "SATD3TD without DT (td3)"),
@@ -48,6 +52,8 @@ STYLE = {
     "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
     "dt-td3-ego": ("tab:brown", "-.", "P", "dt-td3-ego (egocentric state, our change)"),
     "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
+    "dt-td3-ego-safe": ("tab:pink", "-.", "P", "dt-td3-ego-safe (our change)"),
+    "td3-ego-safe": ("tab:olive", "-.", "X", "td3-ego-safe (our change)"),
 }
 
 
@@ -59,9 +65,8 @@ class Budget:
         scenarios: held-out scenarios per sweep point (the issue asks for >= 50).
         points: sweep points per sweep figure, spread evenly over the paper's range
             (None: every point of the figure's grid).
-        methods: methods the sweeps fly (None: the six, plus every learned variant of
-            the registry beyond the paper, e.g. ``dt-td3-ego``, whose model is shipped;
-            see :func:`sweep_methods`).
+        methods: methods the sweeps fly (None: the six, plus the variants beyond the
+            paper of ``EXTRA_METHODS`` whose model is shipped; see :func:`sweep_methods`).
         backend: ``local`` or ``ray``.
         workers: processes (local) or CPUs of a local Ray instance; None: all cores.
         address: Ray cluster address (None: start a local instance).
@@ -97,19 +102,15 @@ class Budget:
 
 
 def sweep_methods(budget: Budget) -> tuple[str, ...]:
-    """``budget.methods``, or the paper's six plus the shipped variants beyond the paper."""
+    """``budget.methods``, or the paper's six plus those of ``EXTRA_METHODS`` shipped."""
     if budget.methods is not None:
         return budget.methods
-    from skytwin.methods import METHODS
+    from skytwin.methods import get_method
 
-    extra = [
-        name
-        for name, m in METHODS.items()
-        if m.learned
-        and name not in LEARNED_METHODS
-        and Path(budget.policy(name) or m.default_policy_path).exists()
-    ]
-    return SWEEP_METHODS + tuple(extra)
+    def shipped(name: str) -> bool:
+        return Path(budget.policy(name) or get_method(name).default_policy_path).exists()
+
+    return SWEEP_METHODS + tuple(m for m in EXTRA_METHODS if shipped(m))
 
 
 def with_budget(budget: Budget | None, **changes: Any) -> Budget:

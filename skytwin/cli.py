@@ -233,13 +233,17 @@ def _experiments():
     return registry
 
 
-def _budget(scenarios, points, backend, workers, address, models=None, logs=None):
+def _budget(scenarios, points, backend, workers, address, models=None, logs=None, methods=None):
     from experiments.common import TRAIN_DIR, Budget, policies_in
 
+    chosen = tuple(m.strip() for m in methods.split(",")) if methods else None
+    for name in chosen or ():
+        _method_or_fail(name)
     try:
         return Budget(
             scenarios,
             points,
+            methods=chosen,
             backend=backend,
             workers=workers,
             address=address,
@@ -267,6 +271,7 @@ def figure(
     address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
+    methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
     registry = _experiments()
@@ -274,7 +279,7 @@ def figure(
         key = registry.canonical(name)
     except KeyError as err:
         fail(str(err.args[0]))
-    budget = _budget(scenarios, points, backend, workers, address, models, logs)
+    budget = _budget(scenarios, points, backend, workers, address, models, logs, methods)
     made = _guard(registry.make_figure, key, out=out, budget=budget)
     typer.echo(f"{key}: wrote {made['png']} and its CSV in {made['seconds']:.0f} s")
 
@@ -303,6 +308,7 @@ def reproduce(
     only: str = typer.Option(None, help="comma-separated figure names (default: all)"),
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
+    methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
 ) -> None:
     """Rebuild every figure of the paper (from the shipped models, or --retrain)."""
     import time
@@ -313,7 +319,7 @@ def reproduce(
         names = [registry.canonical(n) for n in names]
     except KeyError as err:
         fail(str(err.args[0]))
-    budget = _budget(scenarios, points, backend, workers, address, models, logs)
+    budget = _budget(scenarios, points, backend, workers, address, models, logs, methods)
     start = time.perf_counter()
     made = _guard(
         registry.reproduce,
