@@ -186,8 +186,9 @@ def grid_points(
     """``points`` values of ``values`` spread evenly, both ends kept (None: all).
 
     With ``anchor`` (the paper's default scenario, e.g. 10 Mbit or 10 GUs) in
-    ``values`` and at least 3 points, the interior pick nearest to it is replaced by
-    it: the default scenario is then in every sweep, and flown only once.
+    ``values``, the pick nearest to it is replaced by it (an interior one from 3 points
+    up; with 2 points the nearer end): the default scenario is then in every sweep and
+    flown once for all of them.
     """
     values = list(values)
     if points is None or points >= len(values):
@@ -195,8 +196,8 @@ def grid_points(
     if points == 1:
         return [values[len(values) // 2]]
     picks = sorted(set(np.round(np.linspace(0, len(values) - 1, points)).astype(int)))
-    if anchor in values and points >= 3 and values.index(anchor) not in picks:
-        inner = picks[1:-1]
+    if anchor in values and values.index(anchor) not in picks:
+        inner = picks[1:-1] if points >= 3 else picks
         nearest = min(inner, key=lambda i: abs(values[i] - anchor))
         picks = sorted(set(picks) - {nearest} | {values.index(anchor)})
     return [values[i] for i in picks]

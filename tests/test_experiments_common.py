@@ -69,10 +69,10 @@ def test_grid_points_keeps_both_ends():
     assert grid_points(values, 3) == [5, 15, 25]
     assert grid_points(values, 2) == [5, 25]
     assert grid_points(values, 9) == list(values)
-    # the paper's default scenario replaces the nearest interior pick, never an end
+    # the paper's default scenario replaces the nearest interior pick (an end at 2 points)
     assert grid_points(values, 3, anchor=10) == [5, 10, 25]
     assert grid_points((5, 10, 15, 20), 3, anchor=10) == [5, 10, 20]
-    assert grid_points(values, 2, anchor=10) == [5, 25]
+    assert grid_points(values, 2, anchor=10) == [10, 25]
     assert grid_points(values, 4, anchor=10) == [5, 10, 20, 25]
 
 

@@ -38,7 +38,7 @@ def test_sweep_writes_png_and_csv_with_counts_and_intervals(tmp_path, policies):
     assert made["png"].stat().st_size > 10_000
     rows = read_csv(tmp_path / "fig_datasize.csv")
     assert {(r["data_mbit"], r["method"]) for r in rows} == {
-        (p, m) for p in ("5", "25") for m in ("dt-td3", "planner-twin")
+        (p, m) for p in ("10", "25") for m in ("dt-td3", "planner-twin")
     }
     for r in rows:
         missions, done, failed = (int(r[k]) for k in ("missions", "completed", "failed"))
@@ -119,7 +119,7 @@ def test_reproduce_plans_the_sweep_points_from_a_measured_probe(policies):
     assert roomy["point_s"] == pytest.approx(1.2 * roomy["mission_s"]["planner-twin"] * 4)
     assert 0 < tight["mission_s"]["planner-twin"] < tight["probe_s"]  # 2 missions in the probe
     # 5 data sizes + 4 GU counts + 5 ratios, the default scenario (10 Mbit, 10 GUs) shared
-    assert roomy["scenario_points"] == 13 and tight["scenario_points"] == 6
+    assert roomy["scenario_points"] == 13 and tight["scenario_points"] == 5
 
 
 def test_a_missing_policy_stops_the_sweep_with_a_clear_error(tmp_path):
