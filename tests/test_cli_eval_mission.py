@@ -30,7 +30,7 @@ def test_shipped_policies_exist():
 def test_evaluate_three_scenarios_json(tmp_path):
     out = tmp_path / "eval.json"
     args = ["evaluate", "--method", "dt-td3", "--seeds", "0:3", "--json", str(out)]
-    result = RUNNER.invoke(app, [*args, "--workers", "2"])
+    result = RUNNER.invoke(app, [*args, "--workers", "1"])
     assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
     assert set(data["aggregate"]) >= AGG and data["aggregate"]["missions"] == 3
