@@ -15,8 +15,9 @@ Presets (:data:`PRESETS`, validated by :func:`make_networks`):
   reduction 4, FC 32->128->64, heads ->32->16->1, behind a parameter-free 5x5
   average-pooling stem (100 -> 20; maps then 20 -> 10 -> 5 -> 3 -> 2), our choice. On
   this project's 2-core CPU (AMD EPYC, shared) one TD3 update at batch 256 costs about
-  0.1 s of CPU time at one thread; wider branches (8->16, fusion 32->64) or a 4x4 stem
-  cost 1.2-1.8x that. See ``benchmarks/td3_update.py``. The default without a GPU.
+  0.13 s of CPU time at one thread, sampling included (3.7 h per 100 000 updates);
+  wider branches (8->16, fusion 32->64) or a 4x4 stem cost 1.2-1.8x that. See
+  ``benchmarks/td3_update.py``. The default without a GPU.
 - ``mlp``: for vector observations (shape (D,)), two hidden layers of 256, ReLU.
 
 The per-channel branches are separate convolutions on channel i alone (a grouped
