@@ -1,11 +1,12 @@
 """An egocentric vector state: our documented change for the CPU budget (not the paper's).
 
 The paper's state is two 100 x 100 maps (S1: APF + communication disk, S2: known
-buildings + sensing disk) read by a convolutional actor and critic. On this project's
-2-core CPU one TD3 update of even the ``compact`` conv preset takes about 0.8 s at
-batch 256 (measured; see the README), so a 2-hour training gets only a few thousand
-updates. The ``*-ego`` methods keep the paper's world, shield, schedule and reward and
-hand the agent the same information as a short vector, read by the ``mlp`` preset:
+buildings + sensing disk) read by a convolutional actor and critic. In our 90-minute
+trainings on this project's shared 2-core CPU one TD3 update of the ``compact`` conv
+preset took about 1 s of wall time (4 500 updates in 91 minutes; see the README), so
+a 2-hour training gets only a few thousand updates. The ``*-ego`` methods keep the
+paper's world, shield, schedule and reward and hand the agent the same information as
+a short vector, read by the ``mlp`` preset:
 
 ==========  ====  ===========================================================
 entries     size  meaning
