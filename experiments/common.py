@@ -43,18 +43,6 @@ EXTRA_METHODS = ("dt-td3-ego", "td3-ego")
 """Beyond the paper: the egocentric-state variants (a DT and a no-DT one), flown by the
 sweeps when their models are shipped, so the DT claim is also checked on policies that
 learned to fly within this machine's training budget."""
-STYLE = {
-    "dt-td3": ("tab:red", "-", "o", "DT-assisted SATD3TD (dt-td3)"),
-    "td3": ("tab:blue", "-", "s", "SATD3TD without DT (td3)"),
-    "dt-ddpg": ("tab:orange", "--", "^", "DT-assisted SADDPG (dt-ddpg)"),
-    "ddpg": ("tab:green", "--", "v", "SADDPG without DT (ddpg)"),
-    "planner-oracle": ("0.2", ":", "*", "planner-oracle (knows the city)"),
-    "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
-    "dt-td3-ego": ("tab:brown", "-.", "P", "dt-td3-ego (egocentric state, our change)"),
-    "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
-    "dt-td3-ego-safe": ("tab:pink", "-.", "P", "dt-td3-ego-safe (our change)"),
-    "td3-ego-safe": ("tab:olive", "-.", "X", "td3-ego-safe (our change)"),
-}
 
 
 @dataclass(frozen=True)
@@ -328,6 +316,9 @@ def summarize(knob: str, value: float, method: str, rows: list[dict], limit_s: f
         "crashes_total": agg.get("crashes_total", 0),
         "path_length_m_mean": agg.get("path_length_m_mean"),
         "fly_s_mean": mean_ci(r.get("fly_s") for r in rows)[0],
+        "first_error": next(
+            (f"scenario {r['scenario']}: {r['error']}" for r in rows if "error" in r), ""
+        ),
     }
 
 

@@ -14,7 +14,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from experiments.common import STYLE, number, rolling  # noqa: E402
+from experiments.common import number, rolling  # noqa: E402
+
+STYLE = {  # method -> colour, line style, marker, label
+    "dt-td3": ("tab:red", "-", "o", "DT-assisted SATD3TD (dt-td3)"),
+    "td3": ("tab:blue", "-", "s", "SATD3TD without DT (td3)"),
+    "dt-ddpg": ("tab:orange", "--", "^", "DT-assisted SADDPG (dt-ddpg)"),
+    "ddpg": ("tab:green", "--", "v", "SADDPG without DT (ddpg)"),
+    "planner-oracle": ("0.2", ":", "*", "planner-oracle (knows the city)"),
+    "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
+    "dt-td3-ego": ("tab:brown", "-.", "P", "dt-td3-ego (egocentric state, our change)"),
+    "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
+    "dt-td3-ego-safe": ("tab:pink", "-.", "P", "dt-td3-ego-safe (our change)"),
+    "td3-ego-safe": ("tab:olive", "-.", "X", "td3-ego-safe (our change)"),
+}
 
 
 def style(method: str) -> dict:

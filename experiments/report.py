@@ -57,7 +57,13 @@ def convergence_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-PAIRS = (("dt-td3", "td3"), ("dt-ddpg", "ddpg"), ("td3", "ddpg"), ("dt-td3", "dt-ddpg"))
+PAIRS = (
+    ("dt-td3", "td3"),
+    ("dt-ddpg", "ddpg"),
+    ("td3", "ddpg"),
+    ("dt-td3", "dt-ddpg"),
+    ("dt-td3-ego", "td3-ego"),
+)
 """(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
 
 
