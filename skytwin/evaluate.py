@@ -31,20 +31,12 @@ from typing import Any
 import numpy as np
 
 from skytwin.config import Config, from_dict, to_dict
+from skytwin.env.lawn import METRIC_NAMES as METRIC_KEYS
+from skytwin.env.lawn import scenario_config as scenario_config  # re-export
 from skytwin.methods import Method, get_method, load_policy, make_env
 from skytwin.world.city import scene_from_seed
 
 HELDOUT_SEED_BASE = 10**6
-METRIC_KEYS = (
-    "episode_return",
-    "slots",
-    "mission_time_s",
-    "gus_served",
-    "averted_collisions",
-    "crashes",
-    "path_length_m",
-    "completed",
-)
 
 
 def parse_seeds(text: str) -> range:
@@ -61,34 +53,6 @@ def parse_seeds(text: str) -> range:
     if len(parts) > 2 or not 0 <= lo < hi:
         raise ValueError(f"--seeds {text!r} must be A:B with integers 0 <= A < B")
     return range(lo, hi)
-
-
-def scenario_config(
-    cfg: Config | None = None,
-    users: int | None = None,
-    buildings: int | None = None,
-    obstacle_ratio: float | None = None,
-    data_mbit: float | None = None,
-) -> Config:
-    """``cfg`` (default: the paper's) with the scenario knobs that are given replaced.
-
-    Raises:
-        ValueError: both ``buildings`` and ``obstacle_ratio`` given; ConfigError for an
-            out-of-range value.
-    """
-    if buildings is not None and obstacle_ratio is not None:
-        raise ValueError("give --buildings or --obstacle-ratio, not both")
-    changes: dict[str, Any] = {}
-    if users is not None:
-        changes["mission.n_users"] = users
-    if data_mbit is not None:
-        changes["mission.data_mbit"] = data_mbit
-    if buildings is not None:
-        changes.update({"city.n_buildings": buildings, "city.obstacle_ratio": None})
-    if obstacle_ratio is not None:
-        changes["city.obstacle_ratio"] = obstacle_ratio
-    cfg = cfg or Config()
-    return cfg.override(changes) if changes else cfg
 
 
 def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None) -> dict:
