@@ -168,6 +168,28 @@ METHODS: dict[str, Method] = {
             substitute=True,
             policy_name="td3-ego",
         ),
+        Method(
+            "dt-ddpg-ego-safe",
+            "learned",
+            "twin",
+            "ddpg",
+            None,
+            "dt-ddpg on the ego state, trained and flown with substitution (our change)",
+            "ego",
+            "mlp",
+            substitute=True,
+        ),
+        Method(
+            "ddpg-ego-safe",
+            "learned",
+            "snapshot",
+            "ddpg",
+            None,
+            "ddpg on the ego state, trained and flown with substitution (our change)",
+            "ego",
+            "mlp",
+            substitute=True,
+        ),
     )
 }
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)

@@ -39,7 +39,7 @@ from skytwin.config import Config, to_dict
 from skytwin.methods import Method, save_policy
 
 VALIDATION_SEED_BASE = 3 * 10**6
-VALIDATION_EPISODES = 5
+VALIDATION_EPISODES = 10
 REFILL_STEPS = 1000
 MAX_STORED_BUFFER_BYTES = 600 * 1024**2
 

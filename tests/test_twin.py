@@ -28,9 +28,24 @@ def _cell_boxes(heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def _brute_gap_m(point, lo: np.ndarray, hi: np.ndarray) -> float:
+    """L-infinity distance from a point to the nearest box (inf without boxes)."""
+    if not len(lo):
+        return np.inf
+    return float(np.maximum(lo - np.asarray(point), np.asarray(point) - hi).max(axis=1).min())
+
+
 def _brute_hits(p, q, heights: np.ndarray) -> bool:
+    """The shield's rule against every cell box: within the clearance, or, for a UAV
+    already inside it, closer than it is now (from inside a cell: ending in a cell)."""
     lo, hi = _cell_boxes(heights)
-    return bool(segments_hit_boxes(p, q, lo, hi, CFG.uav.clearance_m).any()) if len(lo) else False
+    if not len(lo):
+        return False
+    c = CFG.uav.clearance_m
+    gap = _brute_gap_m(p, lo, hi)
+    if gap <= 0.0:
+        return _brute_gap_m(q, lo, hi) <= 0.0
+    return bool(segments_hit_boxes(p, q, lo, hi, min(c, gap - 1e-6) if gap < c else c).any())
 
 
 def test_disk_mask_equals_brute_force():
@@ -146,19 +161,51 @@ def test_shield_equals_brute_force_over_the_whole_map(mode):
 
 
 def test_twin_mode_never_executes_a_move_near_a_revealed_building():
-    """10 000 random moves: no executed move comes within the clearance of a known cell."""
+    """10 000 random moves, checked by 200 points along each executed segment: a move
+    from outside the clearance of every known cell never comes within it; a move from
+    inside it (the cell was revealed late) never comes closer than it started."""
     shield = Shield(CFG, GRID, "twin")
     rng = np.random.default_rng(8)
-    executed = near_known = 0
+    c = CFG.uav.clearance_m
+    executed = started_inside = 0
     for seed in range(10, 14):
         twin = _random_twin(seed, n_senses=60)
+        lo, hi = _cell_boxes(twin.known_height_m)
         for p, q in zip(*_random_moves(rng, 2500), strict=True):
             if shield.averted(tuple(p), tuple(q), twin):
-                near_known += _brute_hits(p, q, twin.known_height_m)
                 continue
             executed += 1
-            assert not _brute_hits(p, q, twin.known_height_m)
-    assert executed > 1000 and near_known > 100
+            start_gap = _brute_gap_m(p, lo, hi)
+            along = p + np.linspace(0.0, 1.0, 200)[:, None] * (q - p)
+            near = np.all((lo <= np.maximum(p, q) + c) & (hi >= np.minimum(p, q) - c), axis=1)
+            x = along[:, None, :]  # boxes farther than c from the segment's bounding box
+            gaps = np.maximum(lo[near] - x, x - hi[near]).max(axis=2)  # cannot matter
+            closest = gaps.min() if gaps.size else np.inf
+            if start_gap >= c:
+                assert closest > c - 1e-9, (p, q)
+            elif start_gap > 0.0:
+                started_inside += 1
+                assert closest >= start_gap - 1e-5, (p, q)
+    assert executed > 1000 and started_inside > 10
+
+
+def test_a_uav_inside_the_clearance_of_a_late_revealed_cell_can_leave_but_not_approach():
+    """The deadlock of a literal step 3: the UAV 0.3 m from a cell revealed after it
+    arrived (9.3 m from the true wall). Away and along the wall pass, towards is vetoed."""
+    true_h = np.zeros((AREA.grid_m, AREA.grid_n))
+    true_h[1:9, 11:17] = 109.0  # cells x in [10, 90], y in [110, 170]
+    twin = TwinMap(GRID, true_h)
+    twin.sense(50.0, 140.0, 100.0)
+    shield = Shield(CFG, GRID, "twin")
+    p = (18.3, 109.7, 67.6)
+    assert not shield.averted(p, (18.3, 70.0, 67.6), twin)  # away
+    assert not shield.averted(p, (50.0, 109.7, 67.6), twin)  # along the wall
+    assert not shield.averted(p, (18.3, 105.0, 30.0), twin)  # away and down
+    assert shield.averted(p, (18.3, 109.9, 67.6), twin)  # 0.2 m closer
+    assert shield.averted(p, (18.3, 150.0, 67.6), twin)  # into it
+    inside = (15.0, 112.0, 67.6)  # inside a known cell (not the true building)
+    assert not shield.averted(inside, (15.0, 80.0, 67.6), twin)
+    assert shield.averted(inside, (30.0, 130.0, 67.6), twin)
 
 
 def test_snapshot_mode_forgets_what_is_not_in_the_latest_sensing():

@@ -10,6 +10,17 @@ cells count depends on the mode:
     strict    like twin, plus every cell not yet revealed as a box of height
               ``area.height_m`` (so no crash is possible by construction).
 
+A UAV can find itself already within the clearance of a known obstacle: the cell was
+revealed only after the UAV got there (cells are whole 10 m squares, so a cell can
+reach up to 10 m closer than its building). Step 3 of DESIGN.md section 2 read
+literally then vetoes every move from there, and the UAV hovers for the rest of the
+episode (we saw it in evaluations). Our rule for that case (documented in the note
+and in DESIGN-deviations of the README): the clearance for this move shrinks to the
+UAV's current (L-infinity) distance to the nearest known box, less ``ESCAPE_TOL_M``,
+so moves that do not come closer are allowed and moves that come closer are vetoed;
+from inside a known cell, a move is allowed when it ends outside every known cell.
+The crash test against the true city is untouched.
+
 The shield never reads the true city. Speed: only the cells whose grown box can meet the
 segment's bounding box are looked at (a few dozen), only those at least as tall as the
 segment's lowest point minus the clearance become boxes, and the exact slab test
@@ -31,6 +42,9 @@ from skytwin.world.geometry import segments_hit_boxes
 
 SHIELD_MODES = ("twin", "snapshot", "strict")
 """The shield modes, see the module docstring."""
+
+ESCAPE_TOL_M = 1e-6
+"""How much closer than its current distance a UAV inside the clearance may not come [m]."""
 
 _PYTHON_FILTER_MAX_BOXES = 32
 """Up to this many boxes the bounding-box prefilter is a plain Python loop (faster)."""
@@ -136,7 +150,12 @@ class Shield:
         jj += j0
         lo = np.column_stack((g.edges_x_m[ii], g.edges_y_m[jj], np.zeros(len(ii))))
         hi = np.column_stack((g.edges_x_m[ii + 1], g.edges_y_m[jj + 1], heights[tall]))
-        return bool(segments_hit_boxes(p, q, lo, hi, c).any())
+        gap_p_m = float(linf_gap_m(p, lo, hi).min())
+        if gap_p_m >= c:
+            return bool(segments_hit_boxes(p, q, lo, hi, c).any())
+        if gap_p_m <= 0.0:  # inside a known cell: only a move that ends outside them all
+            return bool(linf_gap_m(q, lo, hi).min() <= 0.0)
+        return bool(segments_hit_boxes(p, q, lo, hi, gap_p_m - ESCAPE_TOL_M).any())
 
     def window_heights_m(self, twin: TwinMap, window: tuple[slice, slice]) -> np.ndarray:
         """Obstacle heights the mode believes in on a window (0 = no obstacle) [m]."""
@@ -146,6 +165,16 @@ class Shield:
         if self.mode == "snapshot":
             return np.where(twin.snapshot[window], known_h, 0.0)
         return np.where(twin.known[window], known_h, self._unknown_height_m)
+
+
+def linf_gap_m(point: Point, box_min_m: np.ndarray, box_max_m: np.ndarray) -> np.ndarray:
+    """(B,) L-infinity distance from ``point`` to each box (<= 0 inside) [m].
+
+    A box grown by c on every side holds exactly the points with gap <= c, which is
+    the shield's "within the clearance".
+    """
+    pt = np.asarray(point, dtype=float)
+    return np.maximum(box_min_m - pt, pt - box_max_m).max(axis=1)
 
 
 @njit(cache=True)
