@@ -218,3 +218,36 @@ def test_no_policy_beats_the_bound():
 def test_make_planner_rejects_unknown_names():
     with pytest.raises(ValueError, match="planner-oracle"):
         make_planner("planner-magic", Config())
+
+
+def test_walker_checks_a_step_that_ends_past_the_last_bend():
+    """A step longer than the rest of the polyline ends on its last waypoint; when that
+    chord cuts a bend it must be checked like any other (it once grazed a corner)."""
+    from skytwin.planning.control import PolylineWalker
+
+    corner = np.array([10.0, 0.0, 20.0])
+    goal = np.array([10.0, 10.0, 20.0])
+    checked = []
+
+    def chord_ok(p, q):
+        checked.append((tuple(p), tuple(q)))
+        return False
+
+    walker = PolylineWalker([corner, goal], chord_ok)
+    point = walker.next_point(np.array([0.0, 0.0, 20.0]), step_m=48.0)
+    assert checked and np.allclose(checked[0][1], goal)
+    assert np.allclose(point, corner)  # the unsafe chord is not taken
+
+
+@pytest.mark.parametrize(
+    ("changes", "index"),
+    [({"mission.data_mbit": 25.0}, 0), ({"city.obstacle_ratio": 0.1}, 13)],
+)
+def test_oracle_completes_the_sweep_scenarios_it_once_failed(changes, index):
+    """Held-out sweep scenarios where the oracle crashed on a corner (25 Mbit) and found
+    no single cruise altitude (obstacle ratio 0.10): it now completes both, crash-free."""
+    cfg = Config().override(changes)
+    scene = scene_from_seed(cfg, 10**6 + index)
+    slots, crashes, _ = _fly(cfg, scene, make_planner("planner-oracle", cfg), "twin", 10**6 + index)
+    assert crashes == 0 and slots is not None
+    assert slots * cfg.slot.slot_s >= mission_time_lower_bound_s(scene, cfg)

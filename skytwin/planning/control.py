@@ -102,7 +102,7 @@ class PolylineWalker:
         while self.waypoints and np.linalg.norm(self.waypoints[0] - pos) < 1e-6:
             self.waypoints.pop(0)
         point, passed = point_along(pos, self.waypoints, step_m)
-        bends = 0 < passed < len(self.waypoints)
+        bends = passed > 0 and len(self.waypoints) > 1  # the chord cuts a bend (or ends past it)
         if bends and self.chord_ok is not None and not self.chord_ok(pos, point):
             point, passed = self.waypoints[0].copy(), 1
         self._sent = (point, passed)

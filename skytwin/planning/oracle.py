@@ -12,7 +12,10 @@ Plan (numpy only, :func:`plan_oracle`):
    (visited GUs, service point) on coarse points (K <= 12), then the exact best points
    along that order on fine points (Viterbi, for the ``FINE_ALTITUDES`` altitudes with
    the best coarse plans). Costs are slots of the slot model.
-3. Keep the altitude with the fewest planned slots.
+3. Keep the altitude with the fewest planned slots. When none of them gives every GU a
+   service point (a GU hemmed in by tall buildings in a dense city), the same search
+   runs again over ``FALLBACK_ALTITUDES_M`` (lower altitudes reach such a GU from the
+   open side); only when that fails too is the scenario unplannable.
 
 Flying (:class:`RouteFollower`): 48 m along the route per slot (the last step of a leg
 ends on the service point), hover on the service point until the GU is served, skip
@@ -50,6 +53,8 @@ COARSE = {"n_angles": 8, "fractions": (1.0, 0.55)}
 FINE = {"n_angles": 36, "fractions": (1.0, 0.85, 0.7, 0.55, 0.4, 0.25)}
 FINE_ALTITUDES = 2
 """The fine stage runs for this many altitudes, the best by the coarse plan."""
+FALLBACK_STEP_M = 10.0
+"""Spacing of the fallback cruise altitudes, from z_min to z_max [m]."""
 FINE_ORDER_MAX_USERS = 6
 """Up to this K the Held-Karp order runs on the fine points directly."""
 LOS_PAD_M = 0.5
@@ -77,9 +82,27 @@ def plan_oracle(
     """
     boxes = height_boxes(height_map_m(scene, cfg.area), cfg.area)
     los_boxes = (scene.box_min_m - LOS_PAD_M, scene.box_max_m + LOS_PAD_M)
-    start = np.asarray(cfg.uav.start_m, dtype=float)
+    fallback = altitudes_m is None
     if altitudes_m is None:
         altitudes_m = default_altitudes_m(cfg, fade_margin_db)
+    best = _best_route(cfg, scene, boxes, los_boxes, altitudes_m, fade_margin_db, margin_m)
+    if best is None and fallback:
+        altitudes_m = fallback_altitudes_m(cfg)
+        best = _best_route(cfg, scene, boxes, los_boxes, altitudes_m, fade_margin_db, margin_m)
+    if best is None:
+        raise ValueError(f"no cruise altitude in {list(altitudes_m)} reaches every GU")
+    return best
+
+
+def fallback_altitudes_m(cfg: Config) -> list[float]:
+    """Every ``FALLBACK_STEP_M`` from z_min to z_max (the second try of :func:`plan_oracle`)."""
+    z = np.arange(cfg.uav.z_min_m + FALLBACK_STEP_M, cfg.uav.z_max_m, FALLBACK_STEP_M)
+    return [*map(float, z), cfg.uav.z_max_m]
+
+
+def _best_route(cfg, scene, boxes, los_boxes, altitudes_m, fade_margin_db, margin_m):
+    """The route of fewest planned slots over ``altitudes_m``, or None."""
+    start = np.asarray(cfg.uav.start_m, dtype=float)
     coarse = []
     for z in cruise_altitudes_m(cfg, altitudes_m):
         plan = AltitudePlan(cfg, boxes, z, margin_m)
@@ -91,8 +114,6 @@ def plan_oracle(
         route = _fine_at(plan, cfg, scene.users_m, start, los_boxes, fade_margin_db, order)
         if route is not None and (best is None or route.planned_slots < best.planned_slots):
             best = route
-    if best is None:
-        raise ValueError(f"no cruise altitude in {list(altitudes_m)} reaches every GU")
     return best
 
 
