@@ -276,11 +276,8 @@ class AgentPolicy:
         obs = np.asarray(obs, dtype=np.float32)
         if obs.shape != self.obs_shape:
             raise MethodError(f"observation shape {obs.shape} != policy's {self.obs_shape}")
-        training = self.actor.training
-        self.actor.eval()
-        with torch.no_grad():
+        with torch.inference_mode():  # the networks have no train/eval-dependent layers
             action = self.actor(self.stem(torch.from_numpy(obs)[None]))[0]
-        self.actor.train(training)
         return action.numpy().astype(np.float32)
 
 

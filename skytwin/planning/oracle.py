@@ -55,7 +55,7 @@ FINE_ALTITUDES = 2
 """The fine stage runs for this many altitudes, the best by the coarse plan."""
 FALLBACK_STEP_M = 10.0
 """Spacing of the fallback cruise altitudes, from z_min to z_max [m]."""
-FINE_ORDER_MAX_USERS = 6
+FINE_ORDER_MAX_USERS = 2
 """Up to this K the Held-Karp order runs on the fine points directly."""
 LOS_PAD_M = 0.5
 """LoS is checked against the true buildings grown by this much (robust to rounding)."""
