@@ -39,10 +39,14 @@ TRAIN_DIR = REPO_ROOT / "results" / "train"
 LEARNED_METHODS = ("dt-td3", "td3", "dt-ddpg", "ddpg")
 PLANNERS = ("planner-oracle", "planner-twin")
 SWEEP_METHODS = LEARNED_METHODS + PLANNERS
-EXTRA_METHODS = ("dt-td3-ego", "td3-ego")
-"""Beyond the paper: the egocentric-state variants (a DT and a no-DT one), flown by the
-sweeps when their models are shipped, so the DT claim is also checked on policies that
-learned to fly within this machine's training budget."""
+EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe")
+"""Our documented change (egocentric state, trained and flown with the substituting
+shield), one per paper method, so the paper's DT and TD3-vs-DDPG claims are also checked
+on policies that learned to fly within this machine's training budget."""
+EXTRA_METHODS = EGO_METHODS
+"""Beyond the paper: flown by the sweeps when their models are shipped."""
+TRAINED_GROUPS = {"paper": LEARNED_METHODS, "ego-safe": EGO_METHODS}
+"""The training-curve figures draw one panel per group (their episodes differ)."""
 
 
 @dataclass(frozen=True)

@@ -1,16 +1,17 @@
 """Paper Fig. "reward convergence": episode reward over training for the four methods.
 
 Reads the shipped per-episode training logs ``results/train/<method>.csv`` (or those of
-``budget.train_dir``). As the paper draws it: each curve is the trailing mean over a
-sliding window of 20 episodes, the band half the standard deviation over the same
-window.
+``budget.train_dir``), of the paper's four methods and, in a second panel, of our four
+``*-ego-safe`` variants (``TRAINED_GROUPS``; a group without any log is left out). As
+the paper draws it: each curve is the trailing mean over a sliding window of 20
+episodes, the band half the standard deviation over the same window.
 
 Writes ``fig_convergence.png``, ``fig_convergence.csv`` (per method and episode: the raw
 return, the smoothed mean and the half std) and ``fig_convergence_summary.csv`` (per
 method: episodes, the mean return of the last 50 episodes, and the first episode at
-which the smoothed return reaches a common threshold: 80% of the way from the lowest
-early mean to the highest final mean over all methods; our choice, the paper gives no
-number).
+which the smoothed return reaches a threshold common to its group: 80% of the way from
+the lowest early mean to the highest final mean over the group's methods; our choice,
+the paper gives no number).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import LEARNED_METHODS, Budget, out_dir, rolling, write_csv
+from experiments.common import TRAINED_GROUPS, Budget, out_dir, rolling, write_csv
 from experiments.logs import curve_rows, episodes_to_reach, load_training_logs
 from skytwin.config import Config
 
@@ -32,17 +33,33 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     """Load the training logs and write the curve and summary CSVs.
 
     Raises:
-        FileNotFoundError: none of the four methods has a training log.
+        FileNotFoundError: no method of any group has a training log.
     """
     budget = budget or Budget()
-    logs = load_training_logs(budget.train_dir, LEARNED_METHODS)
-    if not logs:
-        raise FileNotFoundError(f"no training log <method>.csv in {budget.train_dir}")
+    groups = grouped_logs(budget.train_dir)
+    logs = {m: cols for group in groups.values() for m, cols in group.items()}
     out = out_dir(out)
     write_csv(curve_rows(logs, ["episode_return"], WINDOW), out / f"{NAME}.csv")
-    summary = convergence_summary(logs, "episode_return")
+    summary = [
+        row | {"group": name}
+        for name, group in groups.items()
+        for row in convergence_summary(group, "episode_return")
+    ]
     write_csv(summary, out / f"{NAME}_summary.csv")
-    return {"logs": logs, "summary": summary, "window": WINDOW}
+    return {"logs": logs, "groups": groups, "summary": summary, "window": WINDOW}
+
+
+def grouped_logs(train_dir: str | Path) -> dict[str, dict[str, dict]]:
+    """group -> method -> log columns, for the groups of ``TRAINED_GROUPS`` with a log.
+
+    Raises:
+        FileNotFoundError: no method of any group has a training log.
+    """
+    groups = {name: load_training_logs(train_dir, ms) for name, ms in TRAINED_GROUPS.items()}
+    groups = {name: logs for name, logs in groups.items() if logs}
+    if not groups:
+        raise FileNotFoundError(f"no training log <method>.csv in {train_dir}")
+    return groups
 
 
 def convergence_summary(logs: dict[str, dict], key: str) -> list[dict]:
@@ -68,11 +85,13 @@ def convergence_summary(logs: dict[str, dict], key: str) -> list[dict]:
 
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
-    """Draw the smoothed episode reward with its half-std band."""
+    """Draw the smoothed episode reward with its half-std band, one panel per group."""
     from experiments.plotting import plot_curves, plt, save
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    plot_curves(ax, results["logs"], "episode_return", results["window"], "episode reward")
-    ax.set_title("Reward convergence (mean over 20 episodes, band = std / 2)", fontsize=10)
-    ax.legend(fontsize=7, loc="lower right")
+    groups = results.get("groups") or {"paper": results["logs"]}
+    fig, axes = plt.subplots(1, len(groups), figsize=(6.5 * len(groups), 4.2), squeeze=False)
+    for ax, (name, logs) in zip(axes[0], groups.items(), strict=True):
+        plot_curves(ax, logs, "episode_return", results["window"], "episode reward")
+        ax.set_title(f"Reward convergence, {name} (mean of 20 episodes, band std/2)", fontsize=10)
+        ax.legend(fontsize=7, loc="lower right")
     return save(fig, out_dir(out) / f"{NAME}.png")

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import LEARNED_METHODS, Budget, out_dir, write_csv
-from experiments.logs import curve_rows, load_training_logs
+from experiments.common import Budget, out_dir, write_csv
+from experiments.fig_convergence import grouped_logs
+from experiments.logs import curve_rows
 from skytwin.config import Config
 
 NAME = "fig_served_collisions"
@@ -28,34 +29,40 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     """Load the training logs, add ``collisions``, write the curve CSV.
 
     Raises:
-        FileNotFoundError: none of the four methods has a training log.
+        FileNotFoundError: no method of any group has a training log.
     """
     budget = budget or Budget()
-    logs = load_training_logs(budget.train_dir, LEARNED_METHODS)
-    if not logs:
-        raise FileNotFoundError(f"no training log <method>.csv in {budget.train_dir}")
+    groups = grouped_logs(budget.train_dir)
+    logs = {m: cols for group in groups.values() for m, cols in group.items()}
     for cols in logs.values():
         size = cols["episode"].size
         averted = cols.get("averted_collisions", np.zeros(size))
         cols["collisions"] = averted + cols.get("crashes", np.zeros(size))
     write_csv(curve_rows(logs, KEYS, WINDOW), out_dir(out) / f"{NAME}.csv")
-    return {"logs": logs, "window": WINDOW}
+    return {"logs": logs, "groups": groups, "window": WINDOW}
 
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
-    """Two panels: (a) served GUs, (b) collisions (crashes alone dashed)."""
-    from experiments.common import rolling
-    from experiments.plotting import plot_curves, plt, save, style
+    """Per group a row of two panels: (a) served GUs, (b) collisions (crashes dashed)."""
+    from experiments.plotting import plt, save
 
-    logs, window = results["logs"], results["window"]
-    fig, (ax_s, ax_c) = plt.subplots(1, 2, figsize=(11, 4.2))
+    groups = results.get("groups") or {"paper": results["logs"]}
+    fig, axes = plt.subplots(len(groups), 2, figsize=(11, 4.2 * len(groups)), squeeze=False)
+    for (ax_s, ax_c), (name, logs) in zip(axes, groups.items(), strict=True):
+        _draw_group(ax_s, ax_c, logs, results["window"])
+        ax_s.set_title(f"(a) served GUs, {name}", fontsize=10)
+        ax_c.set_title(f"(b) collisions, {name}; thin dashed: crashes only", fontsize=10)
+    return save(fig, out_dir(out) / f"{NAME}.png")
+
+
+def _draw_group(ax_s, ax_c, logs: dict, window: int) -> None:
+    from experiments.common import rolling
+    from experiments.plotting import plot_curves, style
+
     plot_curves(ax_s, logs, "gus_served", window, "GUs served per episode")
     plot_curves(ax_c, logs, "collisions", window, "collisions per episode (averted + crashes)")
     for method, cols in logs.items():
         if "crashes" in cols:
             mean, _ = rolling(cols["crashes"], window)
             ax_c.plot(cols["episode"], mean, color=style(method)["color"], ls=(0, (2, 2)), lw=0.9)
-    ax_s.set_title("(a) served GUs", fontsize=10)
-    ax_c.set_title("(b) collisions; thin dashed: crashes only", fontsize=10)
     ax_s.legend(fontsize=7, loc="lower right")
-    return save(fig, out_dir(out) / f"{NAME}.png")

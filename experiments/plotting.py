@@ -27,6 +27,8 @@ STYLE = {  # method -> colour, line style, marker, label
     "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
     "dt-td3-ego-safe": ("tab:pink", "-.", "P", "dt-td3-ego-safe (our change)"),
     "td3-ego-safe": ("tab:olive", "-.", "X", "td3-ego-safe (our change)"),
+    "dt-ddpg-ego-safe": ("gold", (0, (3, 1, 1, 1)), "<", "dt-ddpg-ego-safe (our change)"),
+    "ddpg-ego-safe": ("teal", (0, (3, 1, 1, 1)), ">", "ddpg-ego-safe (our change)"),
 }
 
 

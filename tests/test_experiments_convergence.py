@@ -8,9 +8,9 @@ from experiments.common import LEARNED_METHODS, Budget, number, read_csv, write_
 from experiments.registry import canonical, make_figure
 
 
-def _logs(tmp_path, episodes=45):
+def _logs(tmp_path, episodes=45, methods=LEARNED_METHODS):
     rng = np.random.default_rng(0)
-    for j, method in enumerate(LEARNED_METHODS):
+    for j, method in enumerate(methods):
         rows = []
         for e in range(episodes):
             crashes = int(rng.integers(0, 3)) if e < 20 else 0
@@ -128,3 +128,19 @@ def test_retrain_reads_the_run_record_of_the_shipped_model(tmp_path, monkeypatch
     finished = {"run": {"run": {**run, "steps": 9}}, "policy_meta": {"run": run}}
     (tmp_path / "td3.json").write_text(json.dumps(finished))
     assert retrain.shipped_spec("td3").steps == 9
+
+
+def test_convergence_summarises_each_group_against_its_own_threshold(tmp_path):
+    """Paper methods and ego-safe variants: one panel each, thresholds per group."""
+    from experiments.common import EGO_METHODS
+
+    budget = _logs(tmp_path / "train", methods=("dt-td3", "td3"))
+    _logs(tmp_path / "train", episodes=60, methods=EGO_METHODS[:2])
+    results = fig_convergence.run(out=tmp_path / "fig", budget=budget)
+    assert set(results["groups"]) == {"paper", "ego-safe"}
+    by_group = {}
+    for row in results["summary"]:
+        by_group.setdefault(row["group"], set()).add(row["threshold"])
+    assert all(len(t) == 1 for t in by_group.values())  # one threshold per group
+    assert by_group["paper"] != by_group["ego-safe"]
+    assert fig_convergence.plot(results, tmp_path / "fig").stat().st_size > 10_000
