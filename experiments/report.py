@@ -2,16 +2,28 @@
 
 ``python -m experiments.report [FOLDER]`` prints, for each sweep figure, one table
 (points x methods) of the mean mission time with failures at the limit, its 95% CI,
-and the completed / flown missions; the mean over completed missions only; and the
-convergence summary.
+and the completed / flown missions; the mean over completed missions only; the
+convergence summary; and the held-out evaluation table of ``results/evaluation/``
+(:func:`evaluation_table`, the README's results table).
 """
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
-from experiments.common import FIGURES_DIR, number, read_csv
+import numpy as np
+
+from experiments.common import FIGURES_DIR, REPO_ROOT, number, read_csv
+
+EVALUATION_DIR = REPO_ROOT / "results" / "evaluation"
+MODELS_DIR = REPO_ROOT / "models"
+EVALUATION_ORDER = (
+    "dt-td3", "td3", "dt-ddpg", "ddpg", "dt-td3-ego", "td3-ego",
+    "dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe",
+    "planner-oracle", "planner-twin",
+)  # fmt: skip
 
 SWEEPS = {"fig_datasize": "data_mbit", "fig_users": "users", "fig_obstacles": "obstacle_ratio"}
 
@@ -46,12 +58,13 @@ def sweep_table(rows: list[dict], knob: str) -> str:
 def convergence_table(rows: list[dict]) -> str:
     """Per method: episodes, final mean return, episodes to the common threshold."""
     lines = [
-        "| method | episodes | final return (last 50) | episodes to threshold |",
-        "|---|---|---|---|",
+        "| group | method | episodes | final return (last 50) | episodes to threshold |",
+        "|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['method']} | {r['episodes']} | {_fmt(r['final_episode_return_mean'], 2)} ± "
+            f"| {r.get('group', '')} | {r['method']} | {r['episodes']} | "
+            f"{_fmt(r['final_episode_return_mean'], 2)} ± "
             f"{_fmt(r['final_episode_return_std'], 2)} | {r['episodes_to_threshold'] or 'never'} |"
         )
     return "\n".join(lines)
@@ -62,7 +75,10 @@ PAIRS = (
     ("dt-ddpg", "ddpg"),
     ("td3", "ddpg"),
     ("dt-td3", "dt-ddpg"),
-    ("dt-td3-ego", "td3-ego"),
+    ("dt-td3-ego-safe", "td3-ego-safe"),
+    ("dt-ddpg-ego-safe", "ddpg-ego-safe"),
+    ("td3-ego-safe", "ddpg-ego-safe"),
+    ("dt-td3-ego-safe", "dt-ddpg-ego-safe"),
 )
 """(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
 
@@ -98,6 +114,64 @@ def claims(rows: list[dict], knob: str) -> list[str]:
     return lines
 
 
+def _ratio(rows: list[dict], reference: dict[int, float]) -> float:
+    """Mean of mission time / reference over the completed missions that have one."""
+    pairs = [
+        r["mission_time_s"] / reference[r["scenario"]]
+        for r in rows
+        if r.get("completed") and reference.get(r["scenario"])
+    ]
+    return float(np.mean(pairs)) if pairs else float("nan")
+
+
+def _training(method: str, models: Path) -> str:
+    """Wall time, env steps and updates of the shipped policy's run ('' for none)."""
+    path = models / f"{method}.json"
+    if not path.exists():
+        return ""
+    r = json.loads(path.read_text(encoding="utf-8"))
+    return f"{r['wall_time_s'] / 60:.0f} min, {r['steps']} steps, {r.get('updates', '?')} upd"
+
+
+def evaluation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -> str:
+    """The README's table: one row per ``<method>.json`` of ``skytwin evaluate --json``.
+
+    Ratios are per-scenario means over the method's completed missions: mission time
+    over the oracle's on the same scenario (where the oracle completed), and over the
+    scenario's lower bound (from any JSON that reports ``lower_bound_s``).
+    """
+    runs = {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
+    oracle = {
+        r["scenario"]: r["mission_time_s"]
+        for r in runs.get("planner-oracle", {}).get("scenarios", [])
+        if r.get("completed")
+    }
+    bound = {
+        r["scenario"]: r["lower_bound_s"]
+        for run in runs.values()
+        for r in run["scenarios"]
+        if r.get("lower_bound_s")
+    }
+    head = (
+        "| method | completion | crash-free | mission time [s] (completed) | x oracle "
+        "| x bound | GUs served | averted | substituted | crashes (total) | path [m] "
+        "| training |"
+    )
+    lines = [head, "|---" * 12 + "|"]
+    order = [m for m in EVALUATION_ORDER if m in runs] + sorted(set(runs) - set(EVALUATION_ORDER))
+    for m in order:
+        a, rows = runs[m]["aggregate"], runs[m]["scenarios"]
+        t, sub = a.get("mission_time_s_mean"), a.get("substitutions_mean")
+        lines.append(
+            f"| `{m}` | {a['completion_rate']:.0%} | {a['crash_free_rate']:.0%} | "
+            f"{'-' if t is None else f'{t:.1f}'} | {_fmt(_ratio(rows, oracle), 2)} | "
+            f"{_fmt(_ratio(rows, bound), 2)} | {a['served_mean']:.2f} | "
+            f"{a['averted_mean']:.1f} | {'-' if sub is None else f'{sub:.1f}'} | "
+            f"{a['crashes_total']} | {a['path_length_m_mean']:.0f} | {_training(m, models)} |"
+        )
+    return "\n".join(lines)
+
+
 def main(folder: Path = FIGURES_DIR) -> None:
     """Print every table whose CSV exists in ``folder``, and the claim checks."""
     for name, knob in SWEEPS.items():
@@ -109,6 +183,8 @@ def main(folder: Path = FIGURES_DIR) -> None:
     path = folder / "fig_convergence_summary.csv"
     if path.exists():
         print(f"### fig_convergence\n\n{convergence_table(read_csv(path))}\n")
+    if EVALUATION_DIR.is_dir() and any(EVALUATION_DIR.glob("*.json")):
+        print(f"### held-out evaluation\n\n{evaluation_table()}\n")
 
 
 if __name__ == "__main__":

@@ -124,3 +124,33 @@ def test_csv_round_trip_and_training_log_columns(tmp_path):
     assert list(logs) == ["td3"]
     assert logs["td3"]["episode"].tolist() == [1.0, 2.0]
     assert logs["td3"]["episode_return"][0] == 1.5
+
+
+def test_evaluation_table_ratios_are_per_scenario_means(tmp_path):
+    """x oracle / x bound average the per-scenario ratios over completed missions only."""
+    import json
+
+    from experiments.report import evaluation_table
+
+    def run(times, bounds=None):
+        rows = []
+        for i, t in enumerate(times):
+            row = {"scenario": i, "completed": t is not None, "mission_time_s": t}
+            if bounds:
+                row["lower_bound_s"] = bounds[i]
+            rows.append(row)
+        agg = {
+            "completion_rate": 0.5, "crash_free_rate": 1.0, "mission_time_s_mean": 1.0,
+            "served_mean": 1.0, "averted_mean": 0.0, "crashes_total": 0,
+            "path_length_m_mean": 1.0,
+        }  # fmt: skip
+        return {"aggregate": agg, "scenarios": rows}
+
+    (tmp_path / "planner-oracle.json").write_text(json.dumps(run([50.0, 40.0], [25.0, 20.0])))
+    (tmp_path / "dt-td3.json").write_text(json.dumps(run([100.0, None])))
+    table = evaluation_table(tmp_path, tmp_path / "no-models")
+    row = next(line for line in table.splitlines() if "`dt-td3`" in line)
+    cells = [c.strip() for c in row.split("|")]
+    assert cells[5:7] == ["2.00", "4.00"]  # 100 / 50 and 100 / 25, scenario 1 failed
+    oracle = next(line for line in table.splitlines() if "`planner-oracle`" in line)
+    assert [c.strip() for c in oracle.split("|")][5:7] == ["1.00", "2.00"]
