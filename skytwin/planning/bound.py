@@ -28,6 +28,12 @@ inside the disk D_k of radius rho around w_k. If the mission completes at slot t
    (every true sequence maps to an arc sequence that costs no more), so its optimum
    P_lb <= P*. Hence t_f >= ceil(P_lb / L).
 
+How loose: a relaxed sequence may arrive at one end of an arc and leave from the other,
+so P_lb can fall short of P* by up to one arc length 2 pi rho / M per GU (about 23 m at
+K = 10, where the work budget allows M = 38): up to about 5 slots at K = 10, the main
+reason the oracle is 11-26 % above the bound on 10-GU empty cities and within 6 % on
+2-3-GU ones (measured in the issue-7 note).
+
 The bound is T_lb = delta_s * max(sum_k n_k, ceil(P_lb / L)). It ignores buildings,
 LoS, the climb from the start altitude and the rate needed in one slot, so it is
 optimistic (loose) in a city, and tight up to the sampling term in an empty city where the
