@@ -374,7 +374,8 @@ def ship_run(
 
     Writes ``models/<name>.pt`` (the run's ``policy.pt``: actor weights only),
     ``models/<name>.json`` (how it was trained: the record stored in the policy file,
-    plus the run's final ``policy.json`` when the run has finished) and
+    plus the run's final ``policy.json`` when the run has finished, and the run's
+    ``selection.json`` when a choice between its policies was made afterwards) and
     ``results/train/<name>.csv`` / ``<name>_eval.csv`` (the per-episode and validation logs).
 
     Returns:
@@ -390,6 +391,8 @@ def ship_run(
     record = {"policy_meta": policy["meta"], "finished": final.exists()}
     if final.exists():
         record["run"] = json.loads(final.read_text(encoding="utf-8"))
+    if (run_dir / "selection.json").exists():
+        record["selection"] = json.loads((run_dir / "selection.json").read_text("utf-8"))
     shutil.copyfile(run_dir / "policy.pt", models_dir / f"{name}.pt")
     for src, dst in (("train.csv", f"{name}.csv"), ("eval.csv", f"{name}_eval.csv")):
         if (run_dir / src).exists():

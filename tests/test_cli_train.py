@@ -55,6 +55,18 @@ def test_train_then_resume(tmp_path):
     assert [int(r["episode"]) for r in _rows(out / "train.csv")] == [1, 2, 3, 4, 5, 6]
     assert record2["wall_time_s"] >= record["wall_time_s"]
 
+    # shipping copies the policy and logs and keeps how it was trained and chosen
+    from skytwin.training import ship_run
+
+    (out / "selection.json").write_text(json.dumps({"chosen": "policy.pt"}))
+    shipped = ship_run("my-method", out, tmp_path / "models", tmp_path / "logs")
+    assert (tmp_path / "models" / "my-method.pt").read_bytes() == (out / "policy.pt").read_bytes()
+    assert len(_rows(tmp_path / "logs" / "my-method.csv")) == 6
+    assert (tmp_path / "logs" / "my-method_eval.csv").exists()
+    assert shipped["steps"] == 120 and shipped["finished"] is True
+    assert shipped["selection"] == {"chosen": "policy.pt"}
+    assert json.loads((tmp_path / "models" / "my-method.json").read_text()) == shipped
+
 
 def test_train_refuses_to_overwrite_and_bad_input(tmp_path):
     config = tmp_path / "short.toml"
