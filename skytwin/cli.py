@@ -66,9 +66,11 @@ def schedule(
     typer.echo(f"cost: {res.cost_m:.1f} m\ntime: {1e3 * seconds:.2f} ms")
 
 
-_METHOD_HELP = (
-    "method: dt-td3, td3, dt-ddpg, ddpg, planner-oracle, planner-twin, dt-td3-ego, td3-ego"
+_LEARNED_HELP = (
+    "dt-td3, td3, dt-ddpg, ddpg (the paper's); dt-td3-ego, td3-ego, dt-td3-ego-safe,"
+    " td3-ego-safe, dt-ddpg-ego-safe, ddpg-ego-safe (ours, skytwin.methods)"
 )
+_METHOD_HELP = f"method: {_LEARNED_HELP}; planner-oracle, planner-twin"
 
 
 def _one_torch_thread() -> None:
@@ -89,7 +91,7 @@ def _method_or_fail(name: str):
 
 @app.command()
 def train(
-    method: str = typer.Option("dt-td3", help="dt-td3, td3, dt-ddpg, ddpg, dt-td3-ego, td3-ego"),
+    method: str = typer.Option("dt-td3", help=_LEARNED_HELP),
     preset: str = typer.Option(None, help="network preset (default: compact, mlp for *-ego)"),
     steps: int = typer.Option(100_000, min=1, help="environment steps in total"),
     seed: int = typer.Option(0, help="training seed (agent, env rng, scenes)"),

@@ -40,6 +40,8 @@ from skytwin.methods import Method, save_policy
 
 VALIDATION_SEED_BASE = 3 * 10**6
 VALIDATION_EPISODES = 10
+SELECTION_CITIES = 30
+POLICY_FILES = ("policy.pt", "policy_last.pt")
 REFILL_STEPS = 1000
 MAX_STORED_BUFFER_BYTES = 600 * 1024**2
 
@@ -364,6 +366,48 @@ def _loop(run: _Run, logs: _Logs) -> None:
     bar.close()
 
 
+def select_policy(
+    method: str,
+    run_dir: str | Path,
+    cities: int = SELECTION_CITIES,
+    workers: int | None = None,
+    cfg: Config | None = None,
+) -> dict[str, Any]:
+    """Choose between a run's best-validated and last policy on more validation cities.
+
+    The in-training validation sees only ``VALIDATION_EPISODES`` cities, so its best
+    policy can be a lucky draw. This flies both ``policy.pt`` and ``policy_last.pt`` on
+    ``cities`` validation cities ``scene_from_seed(cfg, 3 * 10**6 + j)`` (disjoint from
+    the held-out evaluation set) and keeps the one with the higher completion rate, then
+    the shorter mean mission time. Writes ``selection.json`` in the run folder, which
+    :func:`ship_run` follows.
+
+    Returns:
+        ``{"chosen", "cities", "candidates": {file: aggregate}}``.
+    """
+    from skytwin.evaluate import HELDOUT_SEED_BASE, evaluate
+
+    run_dir = Path(run_dir)
+    first = VALIDATION_SEED_BASE - HELDOUT_SEED_BASE
+    indices = range(first, first + cities)
+    candidates = {}
+    for name in POLICY_FILES:
+        if (run_dir / name).exists():
+            path = run_dir / name
+            result = evaluate(method, cfg, indices, policy_path=path, workers=workers)
+            candidates[name] = result["aggregate"]
+    if not candidates:
+        raise TrainingError(f"{run_dir} holds none of {POLICY_FILES}")
+
+    def score(name: str) -> tuple[float, float]:
+        agg = candidates[name]
+        return agg["completion_rate"], -(agg["mission_time_s_mean"] or math.inf)
+
+    record = {"chosen": max(candidates, key=score), "cities": cities, "candidates": candidates}
+    (run_dir / "selection.json").write_text(json.dumps(record, indent=2) + "\n", "utf-8")
+    return record
+
+
 def ship_run(
     name: str,
     run_dir: str | Path,
@@ -372,7 +416,8 @@ def ship_run(
 ) -> dict[str, Any]:
     """Copy a run's deployable outputs into the repository.
 
-    Writes ``models/<name>.pt`` (the run's ``policy.pt``: actor weights only),
+    Writes ``models/<name>.pt`` (the run's ``policy.pt``, or the file its
+    ``selection.json`` chose (:func:`select_policy`): actor weights only),
     ``models/<name>.json`` (how it was trained: the record stored in the policy file,
     plus the run's final ``policy.json`` when the run has finished, and the run's
     ``selection.json`` when a choice between its policies was made afterwards) and
@@ -386,14 +431,20 @@ def ship_run(
     run_dir, models_dir, logs_dir = Path(run_dir), Path(models_dir), Path(logs_dir)
     models_dir.mkdir(parents=True, exist_ok=True)
     logs_dir.mkdir(parents=True, exist_ok=True)
-    policy = torch.load(run_dir / "policy.pt", map_location="cpu", weights_only=True)
+    selection = None
+    if (run_dir / "selection.json").exists():
+        selection = json.loads((run_dir / "selection.json").read_text("utf-8"))
+    chosen = (selection or {}).get("chosen", "policy.pt")
+    if chosen not in POLICY_FILES:
+        raise TrainingError(f"selection.json chose {chosen!r}; allowed: {POLICY_FILES}")
+    policy = torch.load(run_dir / chosen, map_location="cpu", weights_only=True)
     final = run_dir / "policy.json"
     record = {"policy_meta": policy["meta"], "finished": final.exists()}
     if final.exists():
         record["run"] = json.loads(final.read_text(encoding="utf-8"))
-    if (run_dir / "selection.json").exists():
-        record["selection"] = json.loads((run_dir / "selection.json").read_text("utf-8"))
-    shutil.copyfile(run_dir / "policy.pt", models_dir / f"{name}.pt")
+    if selection is not None:
+        record["selection"] = selection
+    shutil.copyfile(run_dir / chosen, models_dir / f"{name}.pt")
     for src, dst in (("train.csv", f"{name}.csv"), ("eval.csv", f"{name}_eval.csv")):
         if (run_dir / src).exists():
             shutil.copyfile(run_dir / src, logs_dir / dst)

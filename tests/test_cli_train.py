@@ -55,17 +55,23 @@ def test_train_then_resume(tmp_path):
     assert [int(r["episode"]) for r in _rows(out / "train.csv")] == [1, 2, 3, 4, 5, 6]
     assert record2["wall_time_s"] >= record["wall_time_s"]
 
-    # shipping copies the policy and logs and keeps how it was trained and chosen
-    from skytwin.training import ship_run
+    # selection flies both policies on validation cities; shipping follows its choice
+    from skytwin.config import load_config
+    from skytwin.training import select_policy, ship_run
 
-    (out / "selection.json").write_text(json.dumps({"chosen": "policy.pt"}))
+    selection = select_policy("dt-td3-ego", out, cities=2, workers=1, cfg=load_config(config))
+    assert set(selection["candidates"]) == {"policy.pt", "policy_last.pt"}
+    assert all(a["missions"] == 2 for a in selection["candidates"].values())
+    assert json.loads((out / "selection.json").read_text()) == selection
+    (out / "selection.json").write_text(json.dumps({"chosen": "policy_last.pt"}))
     shipped = ship_run("my-method", out, tmp_path / "models", tmp_path / "logs")
-    assert (tmp_path / "models" / "my-method.pt").read_bytes() == (out / "policy.pt").read_bytes()
+    models = tmp_path / "models"
+    assert (models / "my-method.pt").read_bytes() == (out / "policy_last.pt").read_bytes()
     assert len(_rows(tmp_path / "logs" / "my-method.csv")) == 6
     assert (tmp_path / "logs" / "my-method_eval.csv").exists()
     assert shipped["steps"] == 120 and shipped["finished"] is True
-    assert shipped["selection"] == {"chosen": "policy.pt"}
-    assert json.loads((tmp_path / "models" / "my-method.json").read_text()) == shipped
+    assert shipped["selection"] == {"chosen": "policy_last.pt"}
+    assert json.loads((models / "my-method.json").read_text()) == shipped
 
 
 def test_train_refuses_to_overwrite_and_bad_input(tmp_path):
