@@ -235,11 +235,21 @@ def _experiments():
     return registry
 
 
-def _budget(scenarios, points, backend, workers, address, models=None, logs=None, methods=None):
+def _budget(
+    scenarios,
+    points,
+    backend,
+    workers,
+    address,
+    models=None,
+    logs=None,
+    methods=None,
+    showcase=None,
+):
     from experiments.common import TRAIN_DIR, Budget, policies_in
 
     chosen = tuple(m.strip() for m in methods.split(",")) if methods else None
-    for name in chosen or ():
+    for name in (*(chosen or ()), *([showcase] if showcase else [])):
         _method_or_fail(name)
     try:
         return Budget(
@@ -251,6 +261,7 @@ def _budget(scenarios, points, backend, workers, address, models=None, logs=None
             address=address,
             policies=policies_in(models),
             train_dir=logs or TRAIN_DIR,
+            showcase=showcase or "dt-td3",
         )
     except ValueError as err:
         fail(str(err))
@@ -274,6 +285,7 @@ def figure(
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
+    showcase: str = typer.Option("dt-td3", help="method the state and trajectory figures fly"),
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
     registry = _experiments()
@@ -281,7 +293,7 @@ def figure(
         key = registry.canonical(name)
     except KeyError as err:
         fail(str(err.args[0]))
-    budget = _budget(scenarios, points, backend, workers, address, models, logs, methods)
+    budget = _budget(scenarios, points, backend, workers, address, models, logs, methods, showcase)
     made = _guard(registry.make_figure, key, out=out, budget=budget)
     typer.echo(f"{key}: wrote {made['png']} and its CSV in {made['seconds']:.0f} s")
 

@@ -99,6 +99,8 @@ def test_cli_bad_input_exits_2_with_a_message(tmp_path):
     assert res.exit_code == 2 and "no training log" in res.output
     res = runner.invoke(app, ["reproduce", "--backend", "spark", "--only", "convergence"])
     assert res.exit_code == 2 and "backend" in res.output
+    res = runner.invoke(app, ["figure", "trajectory", "--showcase", "dt-td4"])
+    assert res.exit_code == 2 and "dt-td4" in res.output and "Traceback" not in res.output
 
 
 def test_retrain_writes_policies_and_logs_the_figures_then_use(tmp_path):
