@@ -16,22 +16,24 @@ name                 kind     shield    what it is
 ``planner-twin``     planner  twin      replans on the twin map (classical baseline)
 ``dt-td3-ego``       learned  twin      dt-td3 on an egocentric vector state (ours)
 ``td3-ego``          learned  snapshot  td3 on the same vector state (ours)
-``dt-td3-ego-safe``  learned  twin      dt-td3-ego's policy, substituting shield (ours)
-``td3-ego-safe``     learned  snapshot  td3-ego's policy, substituting shield (ours)
+``dt-td3-ego-safe``  learned  twin      ego state, trained and flown with substitution
+``td3-ego-safe``     learned  snapshot  the same without DT (ours)
+``dt-ddpg-ego-safe`` learned  twin      the same with DDPG (ours)
+``ddpg-ego-safe``    learned  snapshot  the same with DDPG, without DT (ours)
 ===================  =======  ========  ==============================================
 
 With DT the shield and the state use the twin map (``twin``); without DT only the most
 recent sensing (``snapshot``). A learned method's shipped policy lies in
-``models/<name>.pt`` at the repository root (the ``*-safe`` methods fly the policy of
-the method they extend).
+``models/<name>.pt`` at the repository root.
 
 The ``*-ego`` methods are our documented change, not the paper's: the same world,
 shield, schedule and reward, but the state is the short vector of
 :mod:`skytwin.ego_state` read by the ``mlp`` preset, and the heading is steered
 relative to the target GU's bearing, because the paper's conv state trains too slowly
-on this project's 2-core CPU (see that module). The ``*-safe`` methods fly the same
-trained policies through :mod:`skytwin.substitute`, a shield that replaces a vetoed
-move by a safe one instead of hovering.
+on this project's 2-core CPU (see that module). The ``*-ego-safe`` methods also train
+and fly through :mod:`skytwin.substitute`, a shield that replaces a vetoed move by a
+safe one instead of hovering (the env's own shield still checks every move): one per
+paper method, so the paper's comparisons can be made on policies that learned to fly.
 """
 
 from __future__ import annotations
@@ -77,9 +79,8 @@ class Method:
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
             vector of :mod:`skytwin.ego_state`, our change for the CPU budget).
         preset: the network preset it trains with by default.
-        substitute: fly through :class:`skytwin.substitute.SafeSubstitution` (a shield
-            that replaces a vetoed move by a safe one; deployment only, ours).
-        policy_name: the method whose shipped policy it flies (default: its own name).
+        substitute: train and fly through :class:`skytwin.substitute.SafeSubstitution`
+            (a shield that replaces a vetoed move by a safe one; ours).
     """
 
     name: str
@@ -91,7 +92,6 @@ class Method:
     state: str = "maps"
     preset: str = "compact"
     substitute: bool = False
-    policy_name: str | None = None
 
     @property
     def learned(self) -> bool:
@@ -101,7 +101,7 @@ class Method:
     @property
     def default_policy_path(self) -> Path:
         """``models/<name>.pt`` at the repository root (learned methods only)."""
-        return MODELS_DIR / f"{self.policy_name or self.name}.pt"
+        return MODELS_DIR / f"{self.name}.pt"
 
     def config(self, cfg: Config) -> Config:
         """The config the method flies with: ``cfg`` itself (no method changes the world)."""
@@ -150,11 +150,10 @@ METHODS: dict[str, Method] = {
             "twin",
             "td3",
             None,
-            "dt-td3-ego's policy behind a substituting shield (our change)",
+            "dt-td3 on the ego state, trained and flown with substitution (our change)",
             "ego",
             "mlp",
             substitute=True,
-            policy_name="dt-td3-ego",
         ),
         Method(
             "td3-ego-safe",
@@ -162,11 +161,10 @@ METHODS: dict[str, Method] = {
             "snapshot",
             "td3",
             None,
-            "td3-ego's policy behind a substituting shield (our change)",
+            "td3 on the ego state, trained and flown with substitution (our change)",
             "ego",
             "mlp",
             substitute=True,
-            policy_name="td3-ego",
         ),
         Method(
             "dt-ddpg-ego-safe",

@@ -3,17 +3,20 @@
 The paper's DT shield cancels an unsafe move and the UAV hovers for the slot. A
 deterministic policy then sees the same state again and repeats the same move: in our
 evaluations the learned policies spend most of a failed mission blocked in place. The
-``*-safe`` methods fly the *same trained policy* through :class:`SafeSubstitution`:
-before the action reaches the env, the same check the shield makes (the shield's own
-map in the env's mode, never the true city; clearance widened by ``MARGIN_M``) is run
-on the proposed move, and an unsafe action is replaced by the first safe one of a fixed
-list: the same speed and vertical angle with the heading turned by +-22.5, +-45, ...,
-180 degrees; then the same headings flying level; then a climb; then hovering. The
-env's shield still checks every move, so nothing is less safe; only moves the shield
-would have cancelled are changed. ``info["substitutions"]`` counts them per episode.
+``*-ego-safe`` methods train and fly through :class:`SafeSubstitution`: before the
+action reaches the env, the same check the shield makes (the shield's own map in the
+env's mode, never the true city; clearance widened by ``MARGIN_M``) is run on the
+proposed move, and an unsafe action is replaced by the first safe one of a fixed list:
+the same speed and vertical angle with the heading turned by +-22.5, +-45, ..., 180
+degrees; then the same headings flying level; then a climb; then hovering. The env's
+shield still checks every move, so nothing is less safe; only moves the shield would
+have cancelled are changed. ``info["substitutions"]`` counts them per episode.
 
-It is applied at deployment only (the policy was trained with the paper's cancelling
-shield).
+The policy learns with it (training episodes run through the same wrapper), so what it
+is trained on is what it flies. Measured: with the paper's cancelling shield our ego
+policies completed 23-34% of the held-out missions, the same policy behind this wrapper
+91% (after the shield's escape rule); for policies trained through it, see the table in
+the README.
 """
 
 from __future__ import annotations

@@ -21,7 +21,10 @@ AGG = {
 
 
 def test_shipped_policies_exist():
-    for name in ("dt-td3", "td3", "dt-ddpg", "ddpg"):
+    """Every learned method of the registry has a small policy and its training record."""
+    from skytwin.methods import LEARNED
+
+    for name in LEARNED:
         assert (MODELS_DIR / f"{name}.pt").stat().st_size < 5 * 2**20, name
         record = json.loads((MODELS_DIR / f"{name}.json").read_text())
         assert {"config", "seed", "steps", "episodes", "wall_time_s"} <= set(record)
@@ -38,13 +41,16 @@ def test_evaluate_three_scenarios_json(tmp_path):
     assert "dt-td3: 3 missions" in result.output
 
 
-def test_mission_cli_with_shipped_policy(tmp_path):
-    result = RUNNER.invoke(app, ["mission", "--out", str(tmp_path)])
+@pytest.mark.parametrize("method", [None, "dt-td3-ego-safe"])  # the default; make mission's
+def test_mission_cli_with_shipped_policy(tmp_path, method):
+    extra = ["--method", method] if method else []
+    result = RUNNER.invoke(app, ["mission", "--out", str(tmp_path), *extra])
     assert result.exit_code == 0, result.output
     for name in ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json"):
         assert (tmp_path / name).stat().st_size > 0, name
-    assert json.loads((tmp_path / "metrics.json").read_text())["method"] == "dt-td3"
-    assert "dt-td3 mission on city 0" in result.output
+    flown = method or "dt-td3"
+    assert json.loads((tmp_path / "metrics.json").read_text())["method"] == flown
+    assert f"{flown} mission on city 0" in result.output
 
 
 @pytest.mark.parametrize(
@@ -69,3 +75,16 @@ def test_bad_input_exits_2_without_traceback(args, message):
     assert message in result.output
     assert "Traceback" not in result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
+def test_method_help_names_every_registry_method():
+    import re
+
+    from skytwin.cli import _LEARNED_HELP, _METHOD_HELP
+    from skytwin.methods import LEARNED, METHODS
+
+    def words(text):
+        return set(re.findall(r"[a-z0-9-]+", text))
+
+    assert set(METHODS) <= words(_METHOD_HELP)
+    assert set(LEARNED) <= words(_LEARNED_HELP)
