@@ -47,7 +47,13 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
     from experiments.plotting import plt, save
 
     groups = results.get("groups") or {"paper": results["logs"]}
-    fig, axes = plt.subplots(len(groups), 2, figsize=(11, 4.2 * len(groups)), squeeze=False)
+    fig, axes = plt.subplots(
+        len(groups),
+        2,
+        figsize=(11, 4.2 * len(groups)),
+        squeeze=False,
+        layout="constrained",
+    )
     for (ax_s, ax_c), (name, logs) in zip(axes, groups.items(), strict=True):
         _draw_group(ax_s, ax_c, logs, results["window"])
         ax_s.set_title(f"(a) served GUs, {name}", fontsize=10)

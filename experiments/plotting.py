@@ -25,11 +25,15 @@ STYLE = {  # method -> colour, line style, marker, label
     "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
     "dt-td3-ego": ("tab:brown", "-.", "P", "dt-td3-ego (egocentric state, our change)"),
     "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
-    "dt-td3-ego-safe": ("tab:pink", "-.", "P", "dt-td3-ego-safe (our change)"),
-    "td3-ego-safe": ("tab:olive", "-.", "X", "td3-ego-safe (our change)"),
-    "dt-ddpg-ego-safe": ("gold", (0, (3, 1, 1, 1)), "<", "dt-ddpg-ego-safe (our change)"),
-    "ddpg-ego-safe": ("teal", (0, (3, 1, 1, 1)), ">", "ddpg-ego-safe (our change)"),
+    "dt-td3-ego-safe": ("tab:pink", "-", "P", "dt-td3-ego-safe (our change)"),
+    "td3-ego-safe": ("tab:olive", "-", "X", "td3-ego-safe (our change)"),
+    "dt-ddpg-ego-safe": ("goldenrod", "--", "<", "dt-ddpg-ego-safe (our change)"),
+    "ddpg-ego-safe": ("teal", "--", ">", "ddpg-ego-safe (our change)"),
 }
+
+
+LOG_X_EPISODES = 300
+"""Training curves longer than this many episodes get a logarithmic episode axis."""
 
 
 def style(method: str) -> dict:
@@ -111,15 +115,27 @@ def plot_curves(ax, curves: dict[str, dict], key: str, window: int, ylabel: str)
         key: the column to draw.
         window: sliding window [episodes] (the paper's 20).
         ylabel: y-axis label.
+
+    A series that is never negative (served GUs, collisions) has its band cut at zero;
+    runs longer than ``LOG_X_EPISODES`` episodes are drawn on a log episode axis.
     """
+    longest = 0.0
     for method, data in curves.items():
         x = np.asarray(data["episode"], dtype=float)
         y = np.asarray(data[key], dtype=float)
         if y.size == 0 or not np.isfinite(y).any():
             continue
         mean, std = rolling(y, window)
+        low = mean - std / 2
+        if np.nanmin(y) >= 0:  # a count: the band stops at zero
+            low = np.maximum(low, 0.0)
         st = style(method)
         ax.plot(x, mean, color=st["color"], ls=st["ls"], lw=1.4, label=st["label"])
-        ax.fill_between(x, mean - std / 2, mean + std / 2, color=st["color"], alpha=0.2, lw=0)
-    ax.set(xlabel="training episode", ylabel=ylabel)
+        ax.fill_between(x, low, mean + std / 2, color=st["color"], alpha=0.2, lw=0)
+        longest = max(longest, float(x.max()))
+    xlabel = "training episode"
+    if longest > LOG_X_EPISODES:  # the learning phase would be a sliver of a linear axis
+        ax.set_xscale("log")
+        xlabel += " (log scale)"
+    ax.set(xlabel=xlabel, ylabel=ylabel)
     ax.grid(alpha=0.3)
