@@ -92,8 +92,9 @@ def claims(rows: list[dict], knob: str) -> list[str]:
     """The paper's sweep claims checked point by point on the capped mean mission time.
 
     For each pair (a, b) of :data:`PAIRS`: at how many points a is faster than b and
-    whether the CIs separate; for each method, the change from the first to the last
-    point (the paper: every curve rises).
+    whether the CIs separate, on the capped mean (a failure counts at the limit) and on
+    the mean over completed missions, and at how many points a completes more; for each
+    method, the change from the first to the last point (the paper: every curve rises).
     """
     key = "mission_time_capped_s_mean"
     cell = {(number(r[knob]), r["method"]): r for r in rows}
@@ -102,12 +103,24 @@ def claims(rows: list[dict], knob: str) -> list[str]:
     for a, b in PAIRS:
         if (points[0], a) not in cell or (points[0], b) not in cell:
             continue
-        wins = clear = 0
-        for p in points:
-            (ta, ca), (tb, cb) = (_mean_ci(cell[(p, m)], key) for m in (a, b))
-            wins += ta < tb
-            clear += ta + ca < tb - cb
-        lines.append(f"{a} faster than {b}: {wins}/{len(points)} points ({clear} with CIs apart)")
+        counts = {}
+        for name in (key, "mission_time_s_mean"):
+            wins = clear = 0
+            for p in points:
+                (ta, ca), (tb, cb) = (_mean_ci(cell[(p, m)], name) for m in (a, b))
+                wins += ta < tb
+                clear += ta + ca < tb - cb
+            counts[name] = f"{wins}/{len(points)} points ({clear} with CIs apart)"
+        more = sum(
+            number(cell[(p, a)]["completed"]) > number(cell[(p, b)]["completed"]) for p in points
+        )
+        fewer = sum(
+            number(cell[(p, a)]["completed"]) < number(cell[(p, b)]["completed"]) for p in points
+        )
+        lines.append(
+            f"{a} faster than {b}: {counts[key]}; completed missions only: "
+            f"{counts['mission_time_s_mean']}; completes more at {more}, fewer at {fewer}"
+        )
     for m in dict.fromkeys(r["method"] for r in rows):
         first, last = number(cell[(points[0], m)][key]), number(cell[(points[-1], m)][key])
         lines.append(f"{m}: {first:.1f} s at {points[0]:g} -> {last:.1f} s at {points[-1]:g}")

@@ -154,3 +154,29 @@ def test_evaluation_table_ratios_are_per_scenario_means(tmp_path):
     assert cells[5:7] == ["2.00", "4.00"]  # 100 / 50 and 100 / 25, scenario 1 failed
     oracle = next(line for line in table.splitlines() if "`planner-oracle`" in line)
     assert [c.strip() for c in oracle.split("|")][5:7] == ["1.00", "2.00"]
+
+
+def test_claims_count_wins_on_capped_and_completed_only_means():
+    from experiments.report import claims
+
+    def row(x, method, capped, done, completed):
+        return {
+            "data_mbit": str(x),
+            "method": method,
+            "mission_time_capped_s_mean": str(capped),
+            "mission_time_capped_s_ci95": "1",
+            "mission_time_s_mean": str(done),
+            "mission_time_s_ci95": "1",
+            "completed": str(completed),
+        }
+
+    rows = [
+        row(5, "dt-td3", 70, 60, 49),  # one failure: slower capped, faster when done
+        row(5, "td3", 62, 62, 50),
+        row(10, "dt-td3", 60, 60, 50),
+        row(10, "td3", 80, 70, 48),
+    ]
+    first = claims(rows, "data_mbit")[0]
+    assert first.startswith("dt-td3 faster than td3: 1/2 points (1 with CIs apart)")
+    assert "completed missions only: 2/2 points (1 with CIs apart)" in first
+    assert first.endswith("completes more at 1, fewer at 1")
