@@ -1,8 +1,10 @@
 """Paper Fig. "state space": the two state channels S1 and S2 at one slot of a mission.
 
 ``budget.showcase`` (the paper's ``dt-td3``) flies held-out scenario 0 (10 GUs,
-8 buildings) with :func:`skytwin.evaluate.fly`; the observation the policy sees at
-slot ``SLOT`` (or the last slot, if the mission ends before) is kept. S1 is the APF of
+8 buildings) with :func:`skytwin.evaluate.fly`; the paper's state at slot ``SLOT``
+(or the last slot, if the mission ends before) is kept: the observation of the maps
+methods, and for the ego methods the state the paper's policy would see at that point
+(``LawnEnv.map_state``). S1 is the APF of
 the unserved GUs plus the communication disk, S2 the buildings the shield knows plus
 the sensing disk (DESIGN.md section 3).
 
@@ -42,7 +44,8 @@ class _Capture:
     def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
         sim = env.unwrapped.sim
         if self.t < self.slot:
-            self.obs, self.t, self.position_m = obs.copy(), sim.t, sim.position_m.copy()
+            self.obs, self.t = env.unwrapped.map_state(), sim.t
+            self.position_m = sim.position_m.copy()
         return self.policy.act(obs, env)
 
 

@@ -72,7 +72,9 @@ def _methods(rows: Sequence[dict]) -> list[str]:
 
 
 def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, title: str) -> Path:
-    """Two panels: mean mission time (failures at the limit) with 95% CI; completion rate.
+    """Three panels: mean mission time (failures at the limit) with 95% CI; completion
+    rate; the mean over completed missions only, with its CI (a zoom on the methods that
+    complete, which panel (a) squeezes against the limit).
 
     Args:
         rows: summary rows of :func:`experiments.common.run_sweep` (or read from its CSV).
@@ -81,7 +83,7 @@ def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, t
         path: PNG path.
         title: figure title.
     """
-    fig, (ax_t, ax_c) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax_t, ax_c, ax_d) = plt.subplots(1, 3, figsize=(16, 4.2), layout="constrained")
     methods = _methods(rows)
     span = np.ptp([number(str(r[knob])) for r in rows]) or 1.0
     for i, method in enumerate(methods):
@@ -91,6 +93,9 @@ def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, t
         ax_t.errorbar(x + dodge, y, yerr=np.nan_to_num(ci), capsize=3, ms=5, **st)
         x, rate, _ = _series(rows, knob, method, "completion_rate")
         ax_c.plot(x, 100 * rate, ms=5, **st)
+        x, y, ci = _series(rows, knob, method, "mission_time_s_mean")
+        if np.isfinite(y).any():
+            ax_d.errorbar(x + dodge, y, yerr=np.nan_to_num(ci), capsize=3, ms=5, **st)
     limit_s = max(number(_text(r.get("limit_s"))) for r in rows)
     if limit_s == limit_s:  # the episode limit, where every failed mission sits
         ax_t.axhline(limit_s, color="0.5", lw=0.8, ls="--")
@@ -99,7 +104,9 @@ def plot_sweep(rows: Sequence[dict], knob: str, xlabel: str, path: str | Path, t
     ax_t.set_title("(a) mean mission time, 95% CI", fontsize=10)
     ax_c.set(xlabel=xlabel, ylabel="missions completed [%]", ylim=(-3, 103))
     ax_c.set_title("(b) completion rate (all GUs served, no crash)", fontsize=10)
-    for ax in (ax_t, ax_c):
+    ax_d.set(xlabel=xlabel, ylabel="mission time [s], completed missions")
+    ax_d.set_title("(c) completed missions only, 95% CI", fontsize=10)
+    for ax in (ax_t, ax_c, ax_d):
         ax.grid(alpha=0.3)
     ax_c.legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=11)

@@ -68,3 +68,14 @@ def test_memory_changes_while_blocked():
     assert [s[0] for s in seen] == [1.0, 1.0, 1.0]
     assert seen[0][1] < seen[1][1] < seen[2][1]  # the stuck counter grows
     np.testing.assert_allclose(seen[0][2:], down)
+
+
+def test_map_state_is_the_paper_state_under_any_wrapper():
+    cfg = Config()
+    maps_env = make_env(get_method("dt-td3"), cfg)
+    ego_env = make_env(get_method("dt-td3-ego"), cfg)
+    obs_maps, _ = maps_env.reset(seed=5)
+    obs_ego, _ = ego_env.reset(seed=5)
+    assert obs_ego.shape == (ego_dim(),)
+    np.testing.assert_array_equal(maps_env.unwrapped.map_state(), obs_maps)
+    np.testing.assert_array_equal(ego_env.unwrapped.map_state(), obs_maps)  # same scene

@@ -222,9 +222,16 @@ class LawnEnv(gym.Env):
             info["episode_metrics"] = metrics
         return self._observe(), terms["total"], terminated, truncated, info
 
-    def _observe(self) -> np.ndarray:
+    def map_state(self) -> np.ndarray:
+        """The paper's (2, m, n) state (S1, S2) of the current slot.
+
+        The same whatever a wrapper (such as the ego state) shows the policy.
+        """
         sim = self.sim
         return self._builder.build(sim.position_m, sim.served, sim.state_height_m())
+
+    def _observe(self) -> np.ndarray:
+        return self.map_state()
 
     def _step_info(self, outcome: Any, terms: dict[str, float]) -> dict[str, Any]:
         return {
