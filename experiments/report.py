@@ -4,7 +4,8 @@
 (points x methods) of the mean mission time with failures at the limit, its 95% CI,
 and the completed / flown missions; the mean over completed missions only; the
 convergence summary; and the held-out evaluation table of ``results/evaluation/``
-(:func:`evaluation_table`, the README's results table).
+(:func:`evaluation_table`, the README's results table) with the paper's orderings
+checked scenario by scenario (:func:`paired_table`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import FIGURES_DIR, REPO_ROOT, number, read_csv
+from experiments.common import FIGURES_DIR, REPO_ROOT, mean_ci, number, read_csv
 
 EVALUATION_DIR = REPO_ROOT / "results" / "evaluation"
 MODELS_DIR = REPO_ROOT / "models"
@@ -185,6 +186,50 @@ def evaluation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -
     return "\n".join(lines)
 
 
+def paired(a_rows: list[dict], b_rows: list[dict]) -> dict:
+    """Method a against b on the same held-out scenarios (rows of ``evaluate --json``).
+
+    Returns:
+        ``{"both", "a_only", "b_only", "diff_s_mean", "diff_s_ci95", "a_faster",
+        "b_faster"}``: scenarios both / only a / only b completed; over those both
+        completed, the mean of a's mission time minus b's with its 95% t-interval, and
+        how often each was faster (the rest are ties, to the slot).
+    """
+    b_by = {r["scenario"]: r for r in b_rows}
+    both = [(r, b_by[r["scenario"]]) for r in a_rows if r["scenario"] in b_by]
+    done = [(ra, rb) for ra, rb in both if ra["completed"] and rb["completed"]]
+    diffs = [ra["mission_time_s"] - rb["mission_time_s"] for ra, rb in done]
+    mean, half, _ = mean_ci(diffs)
+    return {
+        "both": len(done),
+        "a_only": sum(ra["completed"] and not rb["completed"] for ra, rb in both),
+        "b_only": sum(rb["completed"] and not ra["completed"] for ra, rb in both),
+        "diff_s_mean": mean,
+        "diff_s_ci95": half,
+        "a_faster": sum(d < -1e-9 for d in diffs),
+        "b_faster": sum(d > 1e-9 for d in diffs),
+    }
+
+
+def paired_table(folder: Path = EVALUATION_DIR) -> str:
+    """The paper's orderings (:data:`PAIRS`) on the held-out evaluation, scenario by scenario."""
+    runs = {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
+    lines = [
+        "| a vs b | both completed | only a | only b | time a - b [s] (95% CI) "
+        "| a faster / b faster |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a, b in PAIRS:
+        if a in runs and b in runs:
+            r = paired(runs[a]["scenarios"], runs[b]["scenarios"])
+            diff = "-" if r["both"] == 0 else f"{r['diff_s_mean']:+.1f} ± {_fmt(r['diff_s_ci95'])}"
+            lines.append(
+                f"| `{a}` vs `{b}` | {r['both']} | {r['a_only']} | {r['b_only']} | {diff} | "
+                f"{r['a_faster']} / {r['b_faster']} |"
+            )
+    return "\n".join(lines)
+
+
 def main(folder: Path = FIGURES_DIR) -> None:
     """Print every table whose CSV exists in ``folder``, and the claim checks."""
     for name, knob in SWEEPS.items():
@@ -198,6 +243,7 @@ def main(folder: Path = FIGURES_DIR) -> None:
         print(f"### fig_convergence\n\n{convergence_table(read_csv(path))}\n")
     if EVALUATION_DIR.is_dir() and any(EVALUATION_DIR.glob("*.json")):
         print(f"### held-out evaluation\n\n{evaluation_table()}\n")
+        print(f"### held-out pairs\n\n{paired_table()}\n")
 
 
 if __name__ == "__main__":

@@ -180,3 +180,24 @@ def test_claims_count_wins_on_capped_and_completed_only_means():
     assert first.startswith("dt-td3 faster than td3: 1/2 points (1 with CIs apart)")
     assert "completed missions only: 2/2 points (1 with CIs apart)" in first
     assert first.endswith("completes more at 1, fewer at 1")
+
+
+def test_paired_compares_the_same_scenarios_only():
+    from experiments.report import paired
+
+    def rows(times):  # None: not completed
+        return [
+            {"scenario": i, "completed": t is not None, "mission_time_s": t}
+            for i, t in enumerate(times)
+        ]
+
+    a = rows([60.0, 70.0, None, 50.0, 80.0])
+    b = rows([62.0, 70.0, 55.0, None, 90.0])
+    r = paired(a, b)
+    assert (r["both"], r["a_only"], r["b_only"]) == (3, 1, 1)
+    assert (r["a_faster"], r["b_faster"]) == (2, 0)  # scenario 1 is a tie
+    assert r["diff_s_mean"] == pytest.approx(-4.0)  # (-2 + 0 - 10) / 3
+    from scipy import stats
+
+    half = stats.t.ppf(0.975, 2) * np.std([-2.0, 0.0, -10.0], ddof=1) / np.sqrt(3)
+    assert r["diff_s_ci95"] == pytest.approx(half)
