@@ -112,12 +112,10 @@ def claims(rows: list[dict], knob: str) -> list[str]:
                 wins += ta < tb
                 clear += ta + ca < tb - cb
             counts[name] = f"{wins}/{len(points)} points ({clear} with CIs apart)"
-        more = sum(
-            number(cell[(p, a)]["completed"]) > number(cell[(p, b)]["completed"]) for p in points
-        )
-        fewer = sum(
-            number(cell[(p, a)]["completed"]) < number(cell[(p, b)]["completed"]) for p in points
-        )
+        gap = [
+            number(cell[(p, a)]["completed"]) - number(cell[(p, b)]["completed"]) for p in points
+        ]
+        more, fewer = sum(g > 0 for g in gap), sum(g < 0 for g in gap)
         lines.append(
             f"{a} faster than {b}: {counts[key]}; completed missions only: "
             f"{counts['mission_time_s_mean']}; completes more at {more}, fewer at {fewer}"

@@ -261,7 +261,7 @@ def _budget(
             address=address,
             policies=policies_in(models),
             train_dir=logs or TRAIN_DIR,
-            showcase=showcase or "dt-td3",
+            **({"showcase": showcase} if showcase else {}),
         )
     except ValueError as err:
         fail(str(err))
