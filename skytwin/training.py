@@ -391,11 +391,9 @@ def select_policy(
     first = VALIDATION_SEED_BASE - HELDOUT_SEED_BASE
     indices = range(first, first + cities)
     candidates = {}
-    for name in POLICY_FILES:
-        if (run_dir / name).exists():
-            path = run_dir / name
-            result = evaluate(method, cfg, indices, policy_path=path, workers=workers)
-            candidates[name] = result["aggregate"]
+    for name in (n for n in POLICY_FILES if (run_dir / n).exists()):
+        result = evaluate(method, cfg, indices, policy_path=run_dir / name, workers=workers)
+        candidates[name] = result["aggregate"]
     if not candidates:
         raise TrainingError(f"{run_dir} holds none of {POLICY_FILES}")
 
