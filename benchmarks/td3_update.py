@@ -1,13 +1,17 @@
-"""TD3 updates per second at batch 256 on 2 x 100 x 100 observations.
+"""TD3 updates per second at batch 256, each preset on its own observations.
 
-Each timed update samples a batch from a quantised replay buffer (int8, as in training)
-and runs one TD3 iteration (the actor and targets every second one, policy_delay 2), so
-the rate is what a training run gets from its learner. Runs on CPU, and on CUDA when
+The conv presets (``compact``, ``compact-v1``, ``paper``) read the paper's 2 x 100 x 100
+maps, ``mlp`` the egocentric vector of the ``*-ego`` methods. Each timed update samples
+a batch from a quantised replay buffer holding what training stores (int8 network
+inputs: the pooled maps for the conv presets with a pooling stem) and runs one TD3
+iteration (the actor and targets every second one, policy_delay 2), so the rate is
+what a training run gets from its learner. Runs on CPU, and on CUDA when
 present. The paper preset is huge on a CPU: only a couple of its updates are timed.
 Besides wall time it reports the process's CPU time per update: on a machine shared with
 other jobs, the CPU time of a one-thread run is what the update costs on an idle core.
 
-    .venv/bin/python benchmarks/td3_update.py                     # compact + paper
+    .venv/bin/python benchmarks/td3_update.py --presets compact mlp   # the issue's check
+    .venv/bin/python benchmarks/td3_update.py --presets compact compact-v1 mlp paper
     .venv/bin/python benchmarks/td3_update.py --presets compact --threads 1 2
 
 The last line is a JSON object.
@@ -26,17 +30,28 @@ from gymnasium import spaces
 
 from skytwin.agents import ReplayBuffer, TD3Agent, n_parameters
 from skytwin.config import TD3Config
+from skytwin.ego_state import ego_dim
 from skytwin.train import available_cores
 
-OBS = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)
+MAPS = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)
+EGO = spaces.Box(-1.0, 1.0, (ego_dim(),), np.float32)
 ACT = spaces.Box(-1.0, 1.0, (3,), np.float32)
 
 
-def _filled_buffer(n: int, device: torch.device, rng: np.random.Generator) -> ReplayBuffer:
-    buf = ReplayBuffer(OBS, ACT, capacity=n, device=device)
-    obs = rng.uniform(-1, 1, OBS.shape).astype(np.float32)
+def obs_space(preset: str) -> spaces.Box:
+    """The observations a preset reads: the ego vector for ``mlp``, else the maps."""
+    return EGO if preset == "mlp" else MAPS
+
+
+def _filled_buffer(
+    agent: TD3Agent, n: int, device: torch.device, rng: np.random.Generator
+) -> ReplayBuffer:
+    """A buffer of ``n`` random transitions stored as training stores them."""
+    buf = ReplayBuffer(agent.input_space, ACT, capacity=n, device=device)
+    shape = agent.obs_space.shape
+    obs = agent.preprocess(rng.uniform(-1, 1, shape).astype(np.float32))
     for t in range(n):
-        nxt = rng.uniform(-1, 1, OBS.shape).astype(np.float32)
+        nxt = agent.preprocess(rng.uniform(-1, 1, shape).astype(np.float32))
         buf.add(obs, rng.uniform(-1, 1, 3), rng.normal(), nxt, False, t % 500 == 499)
         obs = nxt
     return buf
@@ -49,8 +64,9 @@ def _sync(device: torch.device) -> None:
 
 def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: int) -> dict:
     rng = np.random.default_rng(0)
-    agent = TD3Agent(OBS, ACT, TD3Config(batch_size=batch), preset=preset, device=device)
-    buf = _filled_buffer(1024, device, rng)
+    space = obs_space(preset)
+    agent = TD3Agent(space, ACT, TD3Config(batch_size=batch), preset=preset, device=device)
+    buf = _filled_buffer(agent, 1024, device, rng)
     for _ in range(warmup):
         agent.update(buf.sample(batch, rng))
     _sync(device)
@@ -67,6 +83,8 @@ def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: 
     cpu_s = (time.process_time() - c0) / n
     return {
         "preset": preset,
+        "obs_shape": list(space.shape),
+        "stored_shape": list(agent.input_space.shape),
         "device": str(device),
         "threads": torch.get_num_threads(),
         "batch": batch,
@@ -83,9 +101,9 @@ def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--presets", nargs="+", default=["compact", "paper"])
+    parser.add_argument("--presets", nargs="+", default=["compact", "mlp"])
     parser.add_argument("--batch", type=int, default=256)
-    parser.add_argument("--updates", type=int, default=20, help="timed compact updates")
+    parser.add_argument("--updates", type=int, default=60, help="timed updates (but paper)")
     parser.add_argument("--paper-updates", type=int, default=2, help="timed paper updates")
     parser.add_argument("--threads", type=int, nargs="+", default=[available_cores()])
     parser.add_argument("--cpu-only", action="store_true")
@@ -111,7 +129,21 @@ def main() -> None:
                     flush=True,
                 )
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    print(json.dumps({"results": results, "cores": available_cores(), "load_avg_1min": load}))
+    summary = {"results": results, "ratio_to_mlp": ratios_to_mlp(results)}
+    print(json.dumps(summary | {"cores": available_cores(), "load_avg_1min": load}))
+
+
+def ratios_to_mlp(results: list[dict]) -> dict[str, float]:
+    """ms_per_update of each preset over the mlp's, per device and thread count."""
+    mlp = {(r["device"], r["threads"]): r["ms_per_update"] for r in results if r["preset"] == "mlp"}
+    out = {}
+    for r in results:
+        key = (r["device"], r["threads"])
+        if key in mlp and r["preset"] != "mlp":
+            out[f"{r['preset']}/{r['device']}/{r['threads']}"] = round(
+                r["ms_per_update"] / mlp[key], 2
+            )
+    return out
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 INF = math.inf
+BOUNDARY_MODES = ("veto", "clamp")
+"""``uav.boundary``: cancel a move leaving the flight box (the paper) or keep it inside."""
 
 
 class ConfigError(ValueError):
@@ -155,8 +157,16 @@ class UavConfig(_Validated):
     """Maximum speed [m/s]."""
     clearance_m: float = _rng(5.0, 0.0, 1e3)
     """Safety margin around obstacles [m]: a move passing closer is unsafe."""
+    boundary: str = "veto"
+    """What a move leaving the flight box does: ``veto`` (the paper: the shield cancels
+    it) or ``clamp`` (it is kept inside the box, see ``skytwin.world.kinematics``)."""
 
     def _check(self) -> None:
+        if self.boundary not in BOUNDARY_MODES:
+            raise ConfigError(
+                f"UavConfig.boundary = {self.boundary!r} is unknown; allowed: "
+                f"{', '.join(BOUNDARY_MODES)}"
+            )
         if self.z_min_m >= self.z_max_m:
             raise ConfigError(
                 f"UavConfig.z_min_m = {self.z_min_m} must be below z_max_m = {self.z_max_m}"

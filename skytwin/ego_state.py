@@ -46,6 +46,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from skytwin.env.frame import absolute_action, target_bearing_rad
+
+__all__ = ["EgoWrapper", "absolute_action", "ego_dim", "ego_vector", "target_bearing_rad"]
+
 HALF_WINDOW_CELLS = 7
 HEIGHT_SCALE_M = 50.0
 N_MEMORY = 5
@@ -118,30 +122,6 @@ def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY) -> np.ndarray:
     cell = np.array([cfg.area.cell_x_m, cfg.area.cell_y_m])
     out[N_SCALARS:] = local_window(np.asarray(sim.state_height_m()), pos, cell).ravel()
     return np.clip(out, -1.0, 1.0)
-
-
-def target_bearing_rad(sim: Any) -> float:
-    """Horizontal bearing from the UAV to the target GU [rad] (0 when none is left)."""
-    k = sim.target_user()
-    if k < 0:
-        return 0.0
-    d = np.asarray(sim.scene.users_m[k][:2]) - np.asarray(sim.position_m[:2])
-    return float(np.arctan2(d[1], d[0]))
-
-
-def absolute_action(action: np.ndarray, bearing_rad: float) -> np.ndarray:
-    """The env's action for an egocentric one: heading pi * a_3 from ``bearing_rad``.
-
-    Args:
-        action: (3,) egocentric action in [-1, 1].
-        bearing_rad: bearing of the target GU [rad].
-
-    Returns:
-        (3,) float32 env action; the env maps a_3 to psi_hor = pi * (a_3 + 1).
-    """
-    a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-    psi = (bearing_rad + np.pi * a[2]) % (2.0 * np.pi)
-    return np.array([a[0], a[1], psi / np.pi - 1.0], dtype=np.float32)
 
 
 class EgoWrapper(gym.Wrapper):

@@ -55,6 +55,10 @@ def parse_seeds(text: str) -> range:
     return range(lo, hi)
 
 
+EXTRA_COUNTS = ("substitutions", "substitutions_boundary", "substitutions_obstacle", "clamps")
+"""Per-mission counts some envs report in ``info``, kept in a mission's metrics."""
+
+
 def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None) -> dict:
     """Fly one deterministic episode of ``policy`` on ``scene``; the final metrics.
 
@@ -79,8 +83,9 @@ def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None
         if on_step:
             on_step(env)
     metrics = {key: _plain(info.get(key)) for key in METRIC_KEYS}
-    if "substitutions" in info:  # the *-safe methods (skytwin.substitute)
-        metrics["substitutions"] = int(info["substitutions"])
+    for key in EXTRA_COUNTS:  # substitutions (skytwin.substitute), clamps (uav.boundary)
+        if key in info:
+            metrics[key] = int(info[key])
     return metrics
 
 

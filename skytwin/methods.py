@@ -67,31 +67,41 @@ class Policy(Protocol):
 
 @dataclass(frozen=True)
 class Method:
-    """One entry of the registry.
+    """One entry of the registry: a point on named axes.
 
     Attributes:
         name: the method's name on the command line.
-        kind: ``"learned"`` or ``"planner"``.
+        kind: ``"learned"``, ``"planner"`` or ``"scripted"`` (a fixed action, no
+            learning: the yardstick each learned method is measured against).
         shield: the env's shield mode: ``twin``, ``snapshot`` or ``strict``.
+        description: one line for help texts.
         algo: ``"td3"`` or ``"ddpg"`` for learned methods, else None.
         planner: the planner's name for ``skytwin.planning.make_planner``, else None.
-        description: one line for help texts.
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
             vector of :mod:`skytwin.ego_state`, our change for the CPU budget).
         preset: the network preset it trains with by default.
         substitute: train and fly through :class:`skytwin.substitute.SafeSubstitution`
             (a shield that replaces a vetoed move by a safe one; ours).
+        frame: the heading the action commands: ``"absolute"`` (the paper's psi_hor) or
+            ``"target"`` (relative to the bearing of the target GU; ours). The ego state
+            always flies in the target frame (:class:`skytwin.ego_state.EgoWrapper`).
+        boundary: ``uav.boundary`` the method flies with: ``"veto"`` (the paper) or
+            ``"clamp"`` (moves kept inside the flight box; ours).
+        action: the fixed action of a scripted method, in its frame.
     """
 
     name: str
     kind: str
     shield: str
-    algo: str | None
-    planner: str | None
     description: str
+    algo: str | None = None
+    planner: str | None = None
     state: str = "maps"
     preset: str = "compact"
     substitute: bool = False
+    frame: str = "absolute"
+    boundary: str = "veto"
+    action: tuple[float, float, float] | None = None
 
     @property
     def learned(self) -> bool:
@@ -104,93 +114,106 @@ class Method:
         return MODELS_DIR / f"{self.name}.pt"
 
     def config(self, cfg: Config) -> Config:
-        """The config the method flies with: ``cfg`` itself (no method changes the world)."""
-        return cfg
+        """The config the method flies with: ``cfg`` with the method's ``uav.boundary``."""
+        if cfg.uav.boundary == self.boundary:
+            return cfg
+        return cfg.override({"uav.boundary": self.boundary})
 
     @property
     def faithful(self) -> bool:
-        """True for the paper's four methods (the paper's state and networks)."""
-        return self.learned and self.state == "maps"
+        """True for the paper's four methods (the paper's state, frame, shield and band)."""
+        return (
+            self.learned
+            and self.state == "maps"
+            and not self.substitute
+            and self.frame == "absolute"
+            and self.boundary == "veto"
+        )
 
+
+FULL_AHEAD = (1.0, -1.0, 0.0)
+"""Full speed straight up, heading 0 in the frame: at the target in the target frame."""
+
+
+def _learned(name: str, algo: str, shield: str, description: str, **axes: Any) -> Method:
+    return Method(name, "learned", shield, description, algo=algo, **axes)
+
+
+_EGO = {"state": "ego", "preset": "mlp", "frame": "target"}
+_EGO_SAFE = _EGO | {"substitute": True}
+_MAP_SAFE = {"frame": "target", "substitute": True, "boundary": "clamp"}
+"""The map-state variant that flies: the paper's state and conv nets (``compact``),
+the heading relative to the target, the substituting shield and the clamped band."""
 
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
-        Method("dt-td3", "learned", "twin", "td3", None, "DT-assisted TD3 (the paper's proposal)"),
-        Method("td3", "learned", "snapshot", "td3", None, "TD3 without DT (snapshot shield)"),
-        Method("dt-ddpg", "learned", "twin", "ddpg", None, "DT-assisted DDPG"),
-        Method("ddpg", "learned", "snapshot", "ddpg", None, "DDPG without DT (snapshot shield)"),
-        Method(
-            "planner-oracle", "planner", "twin", None, "planner-oracle", "full-knowledge planner"
-        ),
-        Method("planner-twin", "planner", "twin", None, "planner-twin", "twin-map replanner"),
-        Method(
-            "dt-td3-ego",
-            "learned",
-            "twin",
-            "td3",
-            None,
-            "dt-td3 on the egocentric vector state (our change)",
-            "ego",
-            "mlp",
-        ),
-        Method(
-            "td3-ego",
-            "learned",
-            "snapshot",
-            "td3",
-            None,
-            "td3 on the egocentric vector state (our change)",
-            "ego",
-            "mlp",
-        ),
-        Method(
-            "dt-td3-ego-safe",
-            "learned",
-            "twin",
-            "td3",
-            None,
-            "dt-td3 on the ego state, trained and flown with substitution (our change)",
-            "ego",
-            "mlp",
-            substitute=True,
-        ),
-        Method(
-            "td3-ego-safe",
-            "learned",
-            "snapshot",
-            "td3",
-            None,
-            "td3 on the ego state, trained and flown with substitution (our change)",
-            "ego",
-            "mlp",
-            substitute=True,
-        ),
-        Method(
-            "dt-ddpg-ego-safe",
-            "learned",
-            "twin",
-            "ddpg",
-            None,
-            "dt-ddpg on the ego state, trained and flown with substitution (our change)",
-            "ego",
-            "mlp",
-            substitute=True,
-        ),
-        Method(
-            "ddpg-ego-safe",
-            "learned",
-            "snapshot",
-            "ddpg",
-            None,
-            "ddpg on the ego state, trained and flown with substitution (our change)",
-            "ego",
-            "mlp",
-            substitute=True,
-        ),
+        _learned("dt-td3", "td3", "twin", "DT-assisted TD3 (the paper's proposal)"),
+        _learned("td3", "td3", "snapshot", "TD3 without DT (snapshot shield)"),
+        _learned("dt-ddpg", "ddpg", "twin", "DT-assisted DDPG"),
+        _learned("ddpg", "ddpg", "snapshot", "DDPG without DT (snapshot shield)"),
+        Method("planner-oracle", "planner", "twin", "full-knowledge planner",
+               planner="planner-oracle"),
+        Method("planner-twin", "planner", "twin", "twin-map replanner", planner="planner-twin"),
+        _learned("dt-td3-ego", "td3", "twin",
+                 "dt-td3 on the egocentric vector state (our change)", **_EGO),
+        _learned("td3-ego", "td3", "snapshot",
+                 "td3 on the egocentric vector state (our change)", **_EGO),
+        _learned("dt-td3-ego-safe", "td3", "twin",
+                 "dt-td3 on the ego state, trained and flown with substitution (our change)",
+                 **_EGO_SAFE),
+        _learned("td3-ego-safe", "td3", "snapshot",
+                 "td3 on the ego state, trained and flown with substitution (our change)",
+                 **_EGO_SAFE),
+        _learned("dt-ddpg-ego-safe", "ddpg", "twin",
+                 "dt-ddpg on the ego state, trained and flown with substitution (our change)",
+                 **_EGO_SAFE),
+        _learned("ddpg-ego-safe", "ddpg", "snapshot",
+                 "ddpg on the ego state, trained and flown with substitution (our change)",
+                 **_EGO_SAFE),
+        _learned("dt-td3-map-safe", "td3", "twin",
+                 "dt-td3 on the paper's maps: target frame, substitution, clamp (our change)",
+                 **_MAP_SAFE),
+        _learned("td3-map-safe", "td3", "snapshot",
+                 "td3 on the paper's maps: target frame, substitution, clamp (our change)",
+                 **_MAP_SAFE),
+        _learned("dt-ddpg-map-safe", "ddpg", "twin",
+                 "dt-ddpg on the paper's maps: target frame, substitution, clamp (our change)",
+                 **_MAP_SAFE),
+        _learned("ddpg-map-safe", "ddpg", "snapshot",
+                 "ddpg on the paper's maps: target frame, substitution, clamp (our change)",
+                 **_MAP_SAFE),
+        Method("scripted", "scripted", "twin",
+               "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
+               action=FULL_AHEAD),
+        Method("scripted-ego-safe", "scripted", "twin",
+               "fixed action (1, -1, 0) in the *-ego-safe env (no learning)",
+               action=FULL_AHEAD, **_EGO_SAFE),
+        Method("scripted-map-safe", "scripted", "twin",
+               "fixed action (1, -1, 0) in the *-map-safe env (no learning)",
+               action=FULL_AHEAD, **_MAP_SAFE),
     )
-}
+}  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
+SCRIPTED = tuple(name for name, m in METHODS.items() if m.kind == "scripted")
+
+
+def yardstick(method: Method) -> Method | None:
+    """The scripted method of the same env (state, frame, shield rule, band), if any.
+
+    The scripted methods fly in ``twin`` mode; a fixed action reads no state, so the
+    mode changes only what its shield knows.
+    """
+    axes = ("state", "frame", "substitute", "boundary")
+    for m in METHODS.values():
+        if m.kind == "scripted" and all(getattr(m, a) == getattr(method, a) for a in axes):
+            return m
+    return None
+
+
+def help_text(kinds: tuple[str, ...] = ("learned", "scripted", "planner")) -> str:
+    """The methods of ``kinds`` by name, for the CLI's help."""
+    return ", ".join(name for name, m in METHODS.items() if m.kind in kinds)
 
 
 def get_method(name: str) -> Method:
@@ -210,6 +233,7 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
 
     import skytwin.env  # noqa: F401  (registers skytwin/Lawn-v0)
 
+    cfg = method.config(cfg)
     env = gymnasium.make("skytwin/Lawn-v0", shield=method.shield, config=cfg, **kwargs)
     if method.substitute:
         from skytwin.substitute import SafeSubstitution
@@ -218,7 +242,11 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
     if method.state == "ego":
         from skytwin.ego_state import EgoWrapper
 
-        env = EgoWrapper(env)
+        env = EgoWrapper(env)  # the ego state, and the target frame with it
+    elif method.frame == "target":
+        from skytwin.env.frame import TargetFrame
+
+        env = TargetFrame(env)
     return env
 
 
@@ -233,6 +261,8 @@ def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> 
     Raises:
         MethodError: the policy file is missing or unusable, or the planners are absent.
     """
+    if method.kind == "scripted":
+        return ConstantPolicy(method.action)
     if not method.learned:
         return _make_planner(method, cfg)
     return load_agent_policy(Path(path) if path else method.default_policy_path)
@@ -244,6 +274,24 @@ def _make_planner(method: Method, cfg: Config) -> Policy:
     except ImportError as exc:
         raise MethodError(f"method {method.name!r} needs skytwin.planning: {exc}") from exc
     return make_planner(method.planner, cfg)
+
+
+class ConstantPolicy:
+    """The same action every slot: a policy that learns nothing (the ``scripted`` methods).
+
+    Args:
+        action: (3,) action in [-1, 1], in the frame of the env it flies.
+    """
+
+    def __init__(self, action: tuple[float, float, float]) -> None:
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def reset(self, env: Any) -> None:
+        """Nothing to reset."""
+
+    def act(self, obs: np.ndarray, env: Any = None) -> np.ndarray:
+        """The fixed action, whatever the observation."""
+        return self.action.copy()
 
 
 POLICY_KIND = "skytwin.Policy"

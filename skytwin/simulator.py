@@ -1,7 +1,9 @@
 """The world step: one UAV relay mission, slot by slot (DESIGN.md section 2, steps 2-7).
 
 Each ``Simulator.step(action)``:
-    2. proposes p -> p' with the paper's kinematics over delta_s;
+    2. proposes p -> p' with the paper's kinematics over delta_s (with
+       ``uav.boundary = "clamp"`` brought into the flight box first,
+       ``skytwin.world.kinematics.clamp_into_box``);
     3. asks the shield (``twin``, ``snapshot`` or ``strict``); an averted move leaves the
        UAV hovering at p;
     4. otherwise tests the segment against the TRUE buildings (same clearance): a crash
@@ -52,6 +54,7 @@ from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
 from skytwin.twin.twinmap import CoverageMap, TwinMap, sense_and_cover
 from skytwin.world.city import height_map_m
 from skytwin.world.geometry import line_of_sight
+from skytwin.world.kinematics import clamp_into_box, heading_rad
 from skytwin.world.scene import Scene
 
 __all__ = ["SHIELD_MODES", "SlotOutcome", "Simulator"]
@@ -67,6 +70,7 @@ class SlotOutcome:
     speed_mps: float
     averted: bool
     crash: bool
+    clamped: bool
     moved_m: float
     target_user: int
     target_dist_before_m: float
@@ -130,7 +134,8 @@ class Simulator:
         delivered_bit: (K,) data delivered [bit]. served: (K,) bool.
         known, known_height_m, snapshot, covered: (m, n) twin-map views (properties).
         true_height_m: (m, n) ground truth [m], for rendering and evaluation only.
-        trail_m: positions, start included. averted_total, crashes_total: counts.
+        trail_m: positions, start included. averted_total, crashes_total, clamped_total
+        (moves kept in the flight box by ``uav.boundary = "clamp"``): counts.
         path_length_m: distance flown [m].
 
     Raises:
@@ -160,6 +165,8 @@ class Simulator:
         self._range_factor = 1.0 / math.cos(cfg.radio.beta_com_rad)
         self._tan_sen = math.tan(cfg.radio.beta_sen_rad)
         self._tan_com = math.tan(cfg.radio.beta_com_rad)
+        self._clamp = cfg.uav.boundary == "clamp"
+        self._box = (cfg.area.size_x_m, cfg.area.size_y_m, cfg.uav.z_min_m, cfg.uav.z_max_m)
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -171,7 +178,7 @@ class Simulator:
         self.delivered_bit = np.zeros(k)
         self.served = np.zeros(k, dtype=bool)
         self._queue = list(self.schedule.tolist())  # unserved GUs in schedule order
-        self.averted_total = self.crashes_total = 0
+        self.averted_total = self.crashes_total = self.clamped_total = 0
         self.path_length_m = 0.0
         self._sensed_at: tuple | None = None
         self._sense_and_cover()
@@ -216,6 +223,10 @@ class Simulator:
         """Run one slot (DESIGN.md section 2, steps 2-7) for an action in [-1, 1]^3."""
         p = self._pos
         q, speed = _propose_move(p, action, self.cfg.uav.v_max_mps, self.cfg.slot.slot_s)
+        clamped = False
+        if self._clamp:  # uav.boundary = "clamp": keep the move inside the flight box
+            q, clamped = clamp_into_box(p, q, heading_rad(action), self._box)
+            self.clamped_total += clamped
         self.t += 1
         target = self.target_user()
         averted, crash = self._fly(p, q)
@@ -229,6 +240,7 @@ class Simulator:
             speed_mps=speed,
             averted=averted,
             crash=crash,
+            clamped=clamped,
             moved_m=math.dist(p, new),
             target_user=target,
             target_dist_before_m=self._dist_to(target, p),

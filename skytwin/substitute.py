@@ -29,9 +29,11 @@ import numpy as np
 from skytwin.config import Config
 from skytwin.twin.sensing import grid_of
 from skytwin.twin.shield import Shield
-from skytwin.world.kinematics import propose_move
+from skytwin.world.kinematics import clamp_into_box, heading_rad, propose_move
 
 MARGIN_M = 0.5
+COUNT_KEYS = ("substitutions", "substitutions_boundary", "substitutions_obstacle")
+"""Per-episode counts in ``info``: every substitution, and split by why the move was unsafe."""
 TURNS = (1, -1, 2, -2, 3, -3, 4, -4, 5, -5, 6, -6, 7, -7, 8)
 """Heading turns tried, in steps of 22.5 degrees (a_3 steps of 1/8)."""
 
@@ -62,28 +64,53 @@ class SafeSubstitution(gym.Wrapper):
         wide = cfg.override({"uav.clearance_m": cfg.uav.clearance_m + MARGIN_M})
         self._shield = Shield(wide, grid_of(cfg.area), mode)
         self._cfg = cfg
-        self.substitutions = 0
+        uav, area = cfg.uav, cfg.area
+        self._clamp = uav.boundary == "clamp"
+        self._box = (area.size_x_m, area.size_y_m, uav.z_min_m, uav.z_max_m)
+        self.counts = dict.fromkeys(COUNT_KEYS, 0)
+
+    @property
+    def substitutions(self) -> int:
+        """Actions replaced this episode."""
+        return self.counts["substitutions"]
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
-        """Reset the env and the substitution count."""
-        self.substitutions = 0
+        """Reset the env and the substitution counts."""
+        self.counts = dict.fromkeys(COUNT_KEYS, 0)
         return self.env.reset(**kwargs)
+
+    def end_point(self, p: tuple, action: np.ndarray) -> tuple:
+        """Where the env would move the UAV from ``p`` for ``action`` (before its shield)."""
+        q, _ = propose_move(np.asarray(p), action, self._cfg.uav.v_max_mps, self._cfg.slot.slot_s)
+        q = tuple(q.tolist())
+        return clamp_into_box(p, q, heading_rad(action), self._box)[0] if self._clamp else q
+
+    def unsafe_reason(self, p: tuple, action: np.ndarray) -> str | None:
+        """``"boundary"``, ``"obstacle"`` or None: why the shield would cancel the move."""
+        q = self.end_point(p, action)
+        if self._shield.leaves_area(q):
+            return "boundary"
+        if self._shield.hits_known(p, q, self.env.unwrapped.sim):
+            return "obstacle"
+        return None
 
     def safe_action(self, action: np.ndarray) -> np.ndarray:
         """The first candidate whose move the shield accepts (hover if none)."""
-        sim = self.env.unwrapped.sim
-        p = np.asarray(sim.position_m, dtype=float)
+        p = tuple(float(v) for v in self.env.unwrapped.sim.position_m)
         cands = candidate_actions(action)
         for cand in cands:
-            q, _ = propose_move(p, cand, self._cfg.uav.v_max_mps, self._cfg.slot.slot_s)
-            if not self._shield.averted(tuple(p), tuple(q), sim):
+            if self.unsafe_reason(p, cand) is None:
                 return cand
         return cands[-1]
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Step the env with the safe substitute of ``action``."""
+        p = tuple(float(v) for v in self.env.unwrapped.sim.position_m)
+        reason = self.unsafe_reason(p, np.clip(np.asarray(action, dtype=np.float32), -1, 1))
         safe = self.safe_action(action)
-        self.substitutions += int(not np.array_equal(safe, np.asarray(action, np.float32)))
+        if reason is not None:
+            self.counts["substitutions"] += 1
+            self.counts[f"substitutions_{reason}"] += 1
         obs, reward, terminated, truncated, info = self.env.step(safe)
-        info["substitutions"] = self.substitutions
+        info.update(self.counts)
         return obs, reward, terminated, truncated, info

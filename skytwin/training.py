@@ -104,7 +104,7 @@ class _Run:
         self.td3 = td3_config(method, spec, cfg)
         space, act = self.env.observation_space, self.env.action_space
         self.agent = TD3Agent(space, act, self.td3, preset=spec.preset, seed=spec.seed)
-        self.buffer = ReplayBuffer(space, act, self.td3.buffer_size)
+        self.buffer = ReplayBuffer(self.agent.input_space, act, self.td3.buffer_size)
         self.rng = np.random.default_rng(spec.seed)
         self.env.reset(seed=spec.seed)  # seeds the env's scene stream once
         self.counters = _Counters()
@@ -187,13 +187,15 @@ class _Run:
     def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
         """Run one training episode on a fresh city; its CSV row and last losses."""
         obs, _ = self.env.reset()
+        stored = self.agent.preprocess(obs)  # what the buffer keeps: the stem's output
         losses: dict[str, float] = {}
         done, length = False, 0
         while not done:
             action = self.action(obs)
             next_obs, reward, terminated, truncated, info = self.env.step(action)
-            self.buffer.add(obs, action, reward, next_obs, terminated, truncated)
-            obs, done = next_obs, terminated or truncated
+            next_stored = self.agent.preprocess(next_obs)
+            self.buffer.add(stored, action, reward, next_stored, terminated, truncated)
+            obs, stored, done = next_obs, next_stored, terminated or truncated
             self.counters.step += 1
             length += 1
             losses = self.learn() or losses

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from torch.nn import functional
 
-from skytwin.agents.networks import PRESETS, make_networks, n_parameters
+from skytwin.agents.networks import (
+    PRESETS,
+    GroupedHeads,
+    PatchConv,
+    make_networks,
+    n_parameters,
+)
 
 IMG = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)
 ACT = spaces.Box(-1.0, 1.0, (3,), np.float32)
@@ -68,8 +75,61 @@ def test_critic_depends_on_the_action_and_branches_on_their_own_channel(compact)
     encoder = actor.encoder
     other = obs.clone()
     other[:, 1] = torch.rand_like(other[:, 1])  # change S2 only
-    s1_branch = encoder.branches[0]
+
+    def branches(x):
+        return encoder.conv2(torch.relu(encoder.conv1(x.transpose(0, 1).unsqueeze(-1))))
+
+    assert torch.equal(branches(obs)[0], branches(other)[0])  # S1's branch ignores S2
+    assert not torch.equal(branches(obs)[1], branches(other)[1])
+
+
+def test_v1_branches_read_their_own_channel():
+    torch.manual_seed(0)
+    stem, actor, _ = make_networks("compact-v1", IMG, ACT)
+    obs = stem(torch.rand(4, 2, 100, 100))
+    other = obs.clone()
+    other[:, 1] = torch.rand_like(other[:, 1])
+    s1_branch = actor.encoder.branches[0]
     assert torch.equal(s1_branch(obs[:, :1].contiguous()), s1_branch(other[:, :1].contiguous()))
+
+
+@pytest.mark.parametrize(
+    ("groups", "c_in", "c_out", "k"), [(2, 1, 8, 4), (2, 8, 16, 1), (3, 2, 5, 2)]
+)
+def test_patch_conv_is_exactly_a_grouped_strided_conv(groups, c_in, c_out, k):
+    torch.manual_seed(1)
+    conv = PatchConv(groups, c_in, c_out, k)
+    x = torch.randn(5, groups * c_in, 4 * k, 2 * k)  # (B, G * C, H, W)
+    weight = conv.weight.reshape(groups * c_out, c_in, k, k)
+    want = functional.conv2d(x, weight, conv.bias.reshape(-1), stride=k, groups=groups)
+    grouped = x.reshape(5, groups, c_in, 4 * k, 2 * k).permute(1, 0, 3, 4, 2)  # (G, B, H, W, C)
+    got = conv(grouped).permute(1, 0, 4, 2, 3).reshape(want.shape)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+
+
+def test_grouped_heads_equal_separate_linear_stacks():
+    torch.manual_seed(2)
+    heads = GroupedHeads(3, [6, 4, 1])
+    x = torch.randn(7, 6)
+    for i in range(3):
+        w1, b1 = heads.weights[0][i], heads.biases[0][i]
+        w2, b2 = heads.weights[1][i], heads.biases[1][i]
+        want = (torch.relu(x @ w1 + b1) @ w2 + b2)[:, 0]
+        torch.testing.assert_close(heads(x)[:, i], want)
+
+
+def test_compact_features_keep_the_position_on_the_map(compact):
+    """Global pooling would give the same features for a shifted map; compact does not."""
+    stem, actor, _ = compact
+    obs = torch.zeros(1, 2, 100, 100)
+    obs[0, 0, 10:20, 10:20] = 1.0
+    shifted = torch.roll(obs, shifts=(60, 60), dims=(2, 3))
+    assert not torch.allclose(actor.encoder(stem(obs)), actor.encoder(stem(shifted)))
+
+
+def test_compact_needs_maps_its_patches_tile():
+    with pytest.raises(ValueError, match="divisible by 20"):
+        make_networks("compact", spaces.Box(-1, 1, (2, 50, 50), np.float32), ACT)
 
 
 def test_mlp_preset_for_vectors():
@@ -88,4 +148,4 @@ def test_presets_and_spaces_are_validated():
         make_networks("compact", spaces.Box(-1, 1, (3,)), ACT)
     with pytest.raises(ValueError, match="1-D Box"):
         make_networks("compact", IMG, spaces.Discrete(3))
-    assert set(PRESETS) == {"paper", "compact", "mlp"}
+    assert set(PRESETS) == {"paper", "compact", "compact-v1", "mlp"}

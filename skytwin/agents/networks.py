@@ -11,16 +11,26 @@ Presets (:data:`PRESETS`, validated by :func:`make_networks`):
   Convs are 3x3, stride 2, padding 1, ReLU after every layer but the outputs (DESIGN.md
   section 5; the paper gives no strides). On 2 x 100 x 100 inputs the maps go
   100 -> 50 -> 25 (branches) -> 13 -> 7 (fusion). For a GPU.
-- ``compact``: the same topology, narrow: branches 4->8, fusion 16->32, attention
-  reduction 4, FC 32->128->64, heads ->32->16->1, behind a parameter-free 5x5
-  average-pooling stem (100 -> 20; maps then 20 -> 10 -> 5 -> 3 -> 2), our choice. On
-  this project's 2-core CPU (AMD EPYC, shared) one TD3 update at batch 256 costs about
-  0.13 s of CPU time at one thread, sampling included (3.7 h per 100 000 updates);
-  wider branches (8->16, fusion 32->64) or a 4x4 stem cost 1.2-1.8x that. See
-  ``benchmarks/td3_update.py``. The default without a GPU.
+- ``compact`` (our choice, the default without a GPU): the paper's per-channel
+  branches and fusion with fewer, larger kernels, and no attention. A parameter-free
+  5x5 average-pooling stem (100 -> 20); per channel a 4x4 stride-4 conv 1->8 (20 -> 5)
+  and a 1x1 conv 8->16; a 1x1 fusion conv 32->16; the 16 x 5 x 5 features flattened
+  (not pooled: they keep where on the map they lie, so the networks can localise);
+  FC 400->128->64; heads ->32->16->1 (the actor's three as one batched matmul). The
+  kernels equal their strides, so each conv is one patch gather and one matmul
+  (:class:`PatchConv`, exactly ``conv2d`` with stride = kernel), the cheap form on a
+  CPU; the agent stores the pooled 2 x 20 x 20 maps in its replay buffer (the stem has
+  no parameters, so this is the same maths at 1/25 of the memory, the int8 rounding
+  of the buffer now coming after the pooling). Measured costs are
+  in ``benchmarks/td3_update.py`` and the README.
+- ``compact-v1``: the earlier ``compact`` (the paper's topology narrow: branches 4->8,
+  fusion 16->32 with 3x3 stride-2 convs, CBAM with reduction 4, global average
+  pooling, FC 32->128->64, heads ->32->16->1, the same 5x5 stem); kept so that the
+  policies trained with it still load.
 - ``mlp``: for vector observations (shape (D,)), two hidden layers of 256, ReLU.
 
-The per-channel branches are separate convolutions on channel i alone (a grouped
+In ``paper`` and ``compact-v1`` the per-channel branches are separate convolutions on
+channel i alone (a grouped
 convolution would be the same maths, but its backward pass is 10x slower on CPU).
 Every network takes ``stem(obs)`` of float observations (B, *obs_shape) and actions in
 [-1, 1], shape (B, A); the actor returns (B, A) in [-1, 1], a critic (B,).
@@ -54,9 +64,28 @@ class ConvPreset:
     """Average-pooling factor applied to the input first (1 = none)."""
 
 
-PRESETS: dict[str, ConvPreset | tuple[int, ...]] = {
+@dataclass(frozen=True)
+class PatchPreset:
+    """Widths of the patch-convolution actor/critic ``compact`` (see the module docstring)."""
+
+    branch: tuple[int, int]
+    """Output channels of each branch's patch conv (kernel = stride) and 1x1 conv."""
+    fusion: int
+    """Output channels of the pointwise fusion conv."""
+    fc: tuple[int, int]
+    """Widths of the shared fully connected layers."""
+    head: tuple[int, int]
+    """Hidden widths of each output head (then a width-1 output)."""
+    stem_pool: int
+    """Average-pooling factor applied to the input first."""
+    patch: int = 4
+    """Kernel size and stride of the first branch convolution."""
+
+
+PRESETS: dict[str, ConvPreset | PatchPreset | tuple[int, ...]] = {
     "paper": ConvPreset((128, 256), (1024, 2048), (4096, 2048), (512, 128), 16),
-    "compact": ConvPreset((4, 8), (16, 32), (128, 64), (32, 16), 4, stem_pool=5),
+    "compact": PatchPreset((8, 16), 16, (128, 64), (32, 16), stem_pool=5),
+    "compact-v1": ConvPreset((4, 8), (16, 32), (128, 64), (32, 16), 4, stem_pool=5),
     "mlp": (256, 256),
 }
 
@@ -128,28 +157,131 @@ class ConvEncoder(nn.Module):
         return x.mean(dim=(2, 3))
 
 
+class PatchConv(nn.Module):
+    """A grouped convolution whose kernel equals its stride, as one batched matmul.
+
+    Exactly ``torch.nn.functional.conv2d(x, weight, bias, stride=k, groups=G)`` on
+    non-overlapping k x k patches (a test holds them equal), computed on group-major
+    channels-last tensors (G, B, H, W, C) as one patch gather and one ``baddbmm``: on a
+    CPU a few large kernels instead of mkldnn's many small ones for tiny channel counts.
+
+    Args:
+        groups: G, independent branches (one per state channel).
+        c_in: input channels per group.
+        c_out: output channels per group.
+        k: kernel size = stride (1: a pointwise conv, no gather).
+    """
+
+    def __init__(self, groups: int, c_in: int, c_out: int, k: int) -> None:
+        super().__init__()
+        self.k = k
+        self.weight = nn.Parameter(torch.empty(groups, c_out, c_in, k, k))
+        self.bias = nn.Parameter(torch.empty(groups, c_out))
+        for g in range(groups):  # nn.Conv2d's initialisation, group by group
+            conv = nn.Conv2d(c_in, c_out, k, stride=k)
+            self.weight.data[g], self.bias.data[g] = conv.weight.data, conv.bias.data
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(G, B, H, W, C_in) -> (G, B, H / k, W / k, C_out); H and W divisible by k."""
+        g, b, h, w, c = x.shape
+        k = self.k
+        if k > 1:
+            x = x.reshape(g, b, h // k, k, w // k, k, c).permute(0, 1, 2, 4, 6, 3, 5)
+        patches = x.reshape(g, b * (h // k) * (w // k), c * k * k)
+        kernel = self.weight.reshape(g, self.weight.shape[1], c * k * k).transpose(1, 2)
+        out = torch.baddbmm(self.bias[:, None, :], patches, kernel)
+        return out.reshape(g, b, h // k, w // k, -1)
+
+
+class PatchEncoder(nn.Module):
+    """Per-channel patch-conv branches, pointwise fusion, flattened features (no attention).
+
+    (B, C, H, W) -> (B, F) with F = fusion * (H / k) * (W / k): the features keep where
+    on the map they were seen (no global pooling), so the networks can localise the
+    UAV, the GUs and the buildings.
+    """
+
+    def __init__(self, n_channels: int, hw: tuple[int, int], preset: PatchPreset) -> None:
+        super().__init__()
+        b1, b2 = preset.branch
+        k = preset.patch
+        h, w = hw[0] // k, hw[1] // k
+        self.conv1 = PatchConv(n_channels, 1, b1, k)
+        self.conv2 = PatchConv(n_channels, b1, b2, 1)
+        self.fusion = nn.Linear(n_channels * b2, preset.fusion)  # a 1x1 conv, channels-last
+        self.out_features = preset.fusion * h * w
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Features (B, F) of observations (B, C, H, W)."""
+        x = obs.transpose(0, 1).unsqueeze(-1)  # (G, B, H, W, 1)
+        x = torch.relu(self.conv2(torch.relu(self.conv1(x))))
+        x = x.permute(1, 2, 3, 0, 4).flatten(3)  # (B, h, w, G * C)
+        return torch.relu(self.fusion(x)).flatten(1)
+
+
+class GroupedHeads(nn.Module):
+    """``n`` independent MLP heads on the same input, each as one batched matmul a layer."""
+
+    def __init__(self, n: int, widths: list[int]) -> None:
+        super().__init__()
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for w_in, w_out in zip(widths[:-1], widths[1:], strict=True):
+            layers = [nn.Linear(w_in, w_out) for _ in range(n)]  # nn.Linear's initialisation
+            self.weights.append(nn.Parameter(torch.stack([lin.weight.data.T for lin in layers])))
+            self.biases.append(
+                nn.Parameter(torch.stack([lin.bias.data for lin in layers])[:, None])
+            )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, D) -> (B, n): head i's scalar output in column i (no output activation)."""
+        h = x.unsqueeze(0).expand(len(self.weights[0]), *x.shape)
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.baddbmm(bias, h, weight)
+            if i < last:
+                h = torch.relu(h)
+        return h.squeeze(2).T
+
+
+def _encoder(shape: tuple[int, ...], preset: ConvPreset | PatchPreset) -> nn.Module:
+    """The encoder of a conv preset for stem outputs of ``shape`` (C, H, W)."""
+    if isinstance(preset, PatchPreset):
+        return PatchEncoder(shape[0], shape[1:], preset)
+    return ConvEncoder(shape[0], preset)
+
+
 class ConvActor(nn.Module):
     """Encoder, shared FC trunk and one tanh head per action component."""
 
-    def __init__(self, n_channels: int, action_dim: int, preset: ConvPreset) -> None:
+    def __init__(
+        self, shape: tuple[int, ...], action_dim: int, preset: ConvPreset | PatchPreset
+    ) -> None:
         super().__init__()
-        self.encoder = ConvEncoder(n_channels, preset)
+        self.encoder = _encoder(shape, preset)
         self.trunk = _mlp([self.encoder.out_features, *preset.fc], final_activation=True)
         widths = [preset.fc[-1], *preset.head, 1]
-        self.heads = nn.ModuleList(_mlp(widths, False) for _ in range(action_dim))
+        if isinstance(preset, PatchPreset):
+            self.heads: nn.Module = GroupedHeads(action_dim, widths)
+        else:
+            self.heads = nn.ModuleList(_mlp(widths, False) for _ in range(action_dim))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Actions (B, A) in [-1, 1] for observations (B, C, H, W)."""
         h = self.trunk(self.encoder(obs))
+        if isinstance(self.heads, GroupedHeads):
+            return torch.tanh(self.heads(h))
         return torch.tanh(torch.cat([head(h) for head in self.heads], dim=1))
 
 
 class ConvCritic(nn.Module):
     """Encoder, action concatenated after pooling, shared FC trunk and one Q head."""
 
-    def __init__(self, n_channels: int, action_dim: int, preset: ConvPreset) -> None:
+    def __init__(
+        self, shape: tuple[int, ...], action_dim: int, preset: ConvPreset | PatchPreset
+    ) -> None:
         super().__init__()
-        self.encoder = ConvEncoder(n_channels, preset)
+        self.encoder = _encoder(shape, preset)
         self.trunk = _mlp(
             [self.encoder.out_features + action_dim, *preset.fc], final_activation=True
         )
@@ -197,6 +329,18 @@ def _check_spaces(preset: str, obs_space: spaces.Space, action_space: spaces.Spa
         raise ValueError(f"preset {preset!r} needs {kind}; observation shape is {obs_space.shape}")
 
 
+def _check_divisible(name: str, shape: tuple[int, ...], spec: ConvPreset | PatchPreset) -> None:
+    """Raise ValueError unless the patch preset's pooling and patches tile the maps."""
+    if not isinstance(spec, PatchPreset):
+        return
+    tile = spec.stem_pool * spec.patch
+    if shape[1] % tile or shape[2] % tile:
+        raise ValueError(
+            f"preset {name!r} needs map sides divisible by {tile} (pooling {spec.stem_pool}, "
+            f"patches of {spec.patch}); observation shape is {shape}"
+        )
+
+
 class Networks(NamedTuple):
     """What :func:`make_networks` builds.
 
@@ -237,10 +381,12 @@ def make_networks(
         raise ValueError(f"n_critics = {n_critics} must be at least 1")
     _check_spaces(preset, obs_space, action_space)
     spec, shape, action_dim = PRESETS[preset], obs_space.shape, action_space.shape[0]
-    if isinstance(spec, ConvPreset):
+    if isinstance(spec, (ConvPreset, PatchPreset)):
+        _check_divisible(preset, shape, spec)
         stem = nn.AvgPool2d(spec.stem_pool) if spec.stem_pool > 1 else nn.Identity()
-        actor: nn.Module = ConvActor(shape[0], action_dim, spec)
-        critics = [ConvCritic(shape[0], action_dim, spec) for _ in range(n_critics)]
+        inner = (shape[0], shape[1] // spec.stem_pool, shape[2] // spec.stem_pool)
+        actor: nn.Module = ConvActor(inner, action_dim, spec)
+        critics = [ConvCritic(inner, action_dim, spec) for _ in range(n_critics)]
     else:
         stem, actor = nn.Identity(), MlpActor(shape[0], action_dim, spec)
         critics = [MlpCritic(shape[0], action_dim, spec) for _ in range(n_critics)]

@@ -114,6 +114,35 @@ class TD3Agent:
         """Critic updates done so far."""
 
     @property
+    def input_space(self) -> spaces.Box:
+        """The space of the networks' inputs ``stem(obs)``: what a replay buffer stores.
+
+        The stem has no parameters (pooling or identity), so storing its output instead
+        of the observation changes no update and, for ``compact``, takes 25 x less memory.
+        """
+        shape = tuple(self.stem(torch.zeros((1, *self.obs_space.shape))).shape[1:])
+        low, high = float(self.obs_space.low.min()), float(self.obs_space.high.max())
+        return spaces.Box(low, high, shape, np.float32)
+
+    def preprocess(self, obs: np.ndarray) -> np.ndarray:
+        """``stem(obs)`` of one observation as float32 numpy (what the buffer stores)."""
+        if isinstance(self.stem, nn.Identity):
+            return np.asarray(obs, dtype=np.float32)
+        with torch.no_grad():
+            x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).unsqueeze(0)
+            return self.stem(x)[0].numpy()
+
+    def _network_input(self, obs: torch.Tensor) -> torch.Tensor:
+        """A batch as the networks take it: observations go through the stem.
+
+        Inputs already preprocessed (:meth:`preprocess`, e.g. from the buffer) do not.
+        """
+        if tuple(obs.shape[1:]) == tuple(self.obs_space.shape):
+            with torch.no_grad():
+                return self.stem(obs)
+        return obs
+
+    @property
     def action_dim(self) -> int:
         """Number of action components A."""
         return int(self.action_space.shape[0])
@@ -142,8 +171,7 @@ class TD3Agent:
         # TD target y from the target networks (no gradient).
         target_q = self.td_target(batch)
         # The parameter-free stem (e.g. pooling) of s, once for every network.
-        with torch.no_grad():
-            obs = self.stem(batch.obs)
+        obs = self._network_input(batch.obs)
         # Critic loss: the sum over critics of the mean squared TD error (eq. L(theta_i)).
         current_qs = [q(obs, batch.actions) for q in self.critics]
         critic_loss = sum(functional.mse_loss(q, target_q) for q in current_qs)
@@ -166,7 +194,7 @@ class TD3Agent:
         """The TD target y (B,) of a batch (Algorithm 2, lines 9-11), without gradient."""
         cfg = self.cfg
         with torch.no_grad():
-            next_obs = self.stem(batch.next_obs)
+            next_obs = self._network_input(batch.next_obs)
             # Target policy smoothing: a' = clip(pi'(s') + clip(eps', -c, c), -1, 1).
             noise = torch.randn(batch.actions.shape, generator=self.generator, device=self.device)
             clipped_noise = (noise * cfg.target_noise).clamp(

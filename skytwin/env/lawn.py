@@ -216,6 +216,8 @@ class LawnEnv(gym.Env):
         terminated = bool(outcome.done)
         truncated = not terminated and outcome.t >= self.cfg.slot.max_slots
         info = self._step_info(outcome, terms)
+        if self.cfg.uav.boundary == "clamp":
+            info["clamps"] = self.sim.clamped_total
         if terminated or truncated:
             metrics = self.episode_metrics()
             info.update(metrics)
