@@ -6,7 +6,7 @@
 methods, and for the ego methods the state the paper's policy would see at that point
 (``LawnEnv.map_state``). S1 is the APF of
 the unserved GUs plus the communication disk, S2 the buildings the shield knows plus
-the sensing disk (DESIGN.md section 3).
+the sensing disk (docs/design.md section 3).
 
 Writes ``fig_state.png`` (S1 and S2 side by side, the UAV, the GUs numbered by
 schedule, the communication and sensing radii dashed) and ``fig_state.csv`` (one row

@@ -20,9 +20,12 @@ from experiments.common import FIGURES_DIR, REPO_ROOT, mean_ci, number, read_csv
 
 EVALUATION_DIR = REPO_ROOT / "results" / "evaluation"
 MODELS_DIR = REPO_ROOT / "models"
+DENSE_DIR = EVALUATION_DIR / "dense"
+"""The same held-out cities at obstacle ratio 0.10 (``--obstacle-ratio 0.1``)."""
 EVALUATION_ORDER = (
-    "dt-td3", "td3", "dt-ddpg", "ddpg", "dt-td3-ego", "td3-ego",
-    "dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe",
+    "dt-td3", "td3", "dt-ddpg", "ddpg", "scripted", "dt-td3-ego", "td3-ego",
+    "dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe", "scripted-ego-safe",
+    "dt-td3-map-safe", "td3-map-safe", "dt-ddpg-map-safe", "ddpg-map-safe", "scripted-map-safe",
     "planner-oracle", "planner-twin",
 )  # fmt: skip
 
@@ -80,6 +83,10 @@ PAIRS = (
     ("dt-ddpg-ego-safe", "ddpg-ego-safe"),
     ("td3-ego-safe", "ddpg-ego-safe"),
     ("dt-td3-ego-safe", "dt-ddpg-ego-safe"),
+    ("dt-td3-map-safe", "td3-map-safe"),
+    ("dt-ddpg-map-safe", "ddpg-map-safe"),
+    ("td3-map-safe", "ddpg-map-safe"),
+    ("dt-td3-map-safe", "dt-ddpg-map-safe"),
 )
 """(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
 
@@ -228,6 +235,87 @@ def paired_table(folder: Path = EVALUATION_DIR) -> str:
     return "\n".join(lines)
 
 
+def changes_from_paper(name: str) -> str:
+    """What a method changes from the paper's method, read off the registry's axes."""
+    from skytwin.methods import get_method
+
+    m = get_method(name)
+    changes = []
+    if m.kind == "scripted":
+        changes.append(f"fixed action {m.action} (no learning)")
+    if m.state == "ego":
+        changes.append("ego vector state")
+    if m.frame == "target":
+        changes.append("target-relative heading")
+    if m.substitute:
+        changes.append("substituting shield")
+    if m.boundary == "clamp":
+        changes.append("clamped band")
+    return ", ".join(changes) or "none (the paper's)"
+
+
+def _nets(method: str, models: Path) -> str:
+    """The network preset of the shipped policy ('' for none)."""
+    path = models / f"{method}.json"
+    if not path.exists():
+        return ""
+    r = json.loads(path.read_text(encoding="utf-8"))
+    return r.get("policy_meta", {}).get("run", {}).get("preset", "")
+
+
+def _per_mission(rows: list[dict], key: str) -> str:
+    values = [r[key] for r in rows if key in r]
+    return f"{np.mean(values):.1f}" if values and len(values) == len(rows) else "-"
+
+
+def ablation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -> str:
+    """Every learned and scripted method of ``folder`` against its scripted yardstick.
+
+    Columns: what it changes from the paper, completion, crash-free rate, mission time
+    over completed missions, mean ratio to ``planner-oracle`` (same folder), the paired
+    difference of mission time to the scripted method of the same env
+    (:func:`skytwin.methods.yardstick`, :func:`paired`: mean over the scenarios both
+    completed, 95 % t-interval; negative = the method is faster), substitutions per
+    mission split by why the move was unsafe (boundary / obstacle), clamps per mission,
+    and the shipped policy's updates and training wall time.
+    """
+    from skytwin.methods import METHODS, yardstick
+
+    runs = {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
+    oracle = {
+        r["scenario"]: r["mission_time_s"]
+        for r in runs.get("planner-oracle", {}).get("scenarios", [])
+        if r.get("completed")
+    }
+    head = (
+        "| method | changes from the paper | nets | completion | crash-free | time [s] (completed) "
+        "| x oracle | vs scripted: time diff [s] (95% CI; n) | subst. boundary / obstacle "
+        "| clamps | training |"
+    )
+    lines = [head, "|---" * 11 + "|"]
+    for m in [m for m in EVALUATION_ORDER if m in runs and METHODS[m].kind != "planner"]:
+        a, rows = runs[m]["aggregate"], runs[m]["scenarios"]
+        ref = yardstick(METHODS[m])
+        vs = "-"
+        if METHODS[m].learned and ref is not None and ref.name in runs:
+            r = paired(rows, runs[ref.name]["scenarios"])
+            if r["both"]:
+                vs = f"{r['diff_s_mean']:+.1f} ± {_fmt(r['diff_s_ci95'])} ({r['both']})"
+        t = a.get("mission_time_s_mean")
+        subst = (
+            f"{_per_mission(rows, 'substitutions_boundary')} / "
+            f"{_per_mission(rows, 'substitutions_obstacle')}"
+        )
+        lines.append(
+            f"| `{m}` | {changes_from_paper(m)} | {_nets(m, models)} | "
+            f"{a['completion_rate']:.0%} | {a['crash_free_rate']:.0%} | "
+            f"{'-' if t is None else f'{t:.1f}'} | "
+            f"{_fmt(_ratio(rows, oracle), 2)} | {vs} | {subst} | {_per_mission(rows, 'clamps')} "
+            f"| {_training(m, models)} |"
+        )
+    return "\n".join(lines)
+
+
 def main(folder: Path = FIGURES_DIR) -> None:
     """Print every table whose CSV exists in ``folder``, and the claim checks."""
     for name, knob in SWEEPS.items():
@@ -242,6 +330,10 @@ def main(folder: Path = FIGURES_DIR) -> None:
     if EVALUATION_DIR.is_dir() and any(EVALUATION_DIR.glob("*.json")):
         print(f"### held-out evaluation\n\n{evaluation_table()}\n")
         print(f"### held-out pairs\n\n{paired_table()}\n")
+        print(f"### ablation against the scripted yardsticks\n\n{ablation_table()}\n")
+    if DENSE_DIR.is_dir() and any(DENSE_DIR.glob("*.json")):
+        print(f"### ablation, obstacle ratio 0.10\n\n{ablation_table(DENSE_DIR)}\n")
+        print(f"### pairs, obstacle ratio 0.10\n\n{paired_table(DENSE_DIR)}\n")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import typer
 
+from skytwin.methods import help_text
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__.splitlines()[0])
 
 
@@ -66,11 +68,8 @@ def schedule(
     typer.echo(f"cost: {res.cost_m:.1f} m\ntime: {1e3 * seconds:.2f} ms")
 
 
-_LEARNED_HELP = (
-    "dt-td3, td3, dt-ddpg, ddpg (the paper's); dt-td3-ego, td3-ego, dt-td3-ego-safe,"
-    " td3-ego-safe, dt-ddpg-ego-safe, ddpg-ego-safe (ours, skytwin.methods)"
-)
-_METHOD_HELP = f"method: {_LEARNED_HELP}; planner-oracle, planner-twin"
+_LEARNED_HELP = "learned method (skytwin.methods): " + help_text(("learned",))
+_METHOD_HELP = "method (skytwin.methods): " + help_text()
 
 
 def _one_torch_thread() -> None:
@@ -92,7 +91,9 @@ def _method_or_fail(name: str):
 @app.command()
 def train(
     method: str = typer.Option("dt-td3", help=_LEARNED_HELP),
-    preset: str = typer.Option(None, help="network preset (default: compact, mlp for *-ego)"),
+    preset: str = typer.Option(
+        None, help="network preset: compact, compact-v1, mlp, paper (default: the method's)"
+    ),
     steps: int = typer.Option(100_000, min=1, help="environment steps in total"),
     seed: int = typer.Option(0, help="training seed (agent, env rng, scenes)"),
     out: str = typer.Option(None, help="run folder (default runs/<method>)"),
@@ -113,7 +114,7 @@ def train(
 
     m = _method_or_fail(method)
     if not m.learned:
-        fail(f"method {method!r} is a planner; it needs no training")
+        fail(f"method {method!r} is a {m.kind} method; it needs no training")
     spec = RunSpec(
         steps=steps,
         seed=seed,

@@ -1,4 +1,4 @@
-"""Frozen, typed, validated configuration with the paper's defaults (DESIGN.md section 1).
+"""Frozen, typed, validated configuration with the paper's defaults (docs/design.md section 1).
 
 Every field carries its unit in its name and an allowed range. Construction validates:
 an out-of-range or non-finite value raises :class:`ConfigError` naming the field, the
@@ -103,7 +103,7 @@ class AreaConfig(_Validated):
 
 @dataclass(frozen=True)
 class CityConfig(_Validated):
-    """Random city generation (DESIGN.md section 2)."""
+    """Random city generation (docs/design.md section 2)."""
 
     n_buildings: int = _rng(8, 0, 500)
     """Number of buildings; ignored when obstacle_ratio is set."""
@@ -201,7 +201,7 @@ class SlotConfig(_Validated):
 
 @dataclass(frozen=True)
 class RadioConfig(_Validated):
-    """Link budget, antenna cones and fading (DESIGN.md section 1)."""
+    """Link budget, antenna cones and fading (docs/design.md section 1)."""
 
     p_bs_dbm: float = _rng(40.0, -100.0, 100.0)
     """BS transmit power [dBm]."""
@@ -241,7 +241,7 @@ class MissionConfig(_Validated):
 
 @dataclass(frozen=True)
 class SchedulerConfig(_Validated):
-    """User scheduling (DESIGN.md section 4); the paper's Algorithm 1 settings."""
+    """User scheduling (docs/design.md section 4); the paper's Algorithm 1 settings."""
 
     method: str = "adaptive-sa"
     """Solver name: adaptive-sa, classic-sa, random, greedy, exact (each optionally +ls)."""
@@ -259,7 +259,7 @@ class SchedulerConfig(_Validated):
 
 @dataclass(frozen=True)
 class RewardConfig(_Validated):
-    """APF and reward weights (paper section V, DESIGN.md section 3)."""
+    """APF and reward weights (paper section V, docs/design.md section 3)."""
 
     apf_range_m: float = _rng(50.0, 0.0, 1e4, lo_open=True)
     """APF distance threshold J_dp [m]."""

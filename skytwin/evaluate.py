@@ -146,11 +146,12 @@ def aggregate(rows: Sequence[dict]) -> dict:
         ``completion_rate`` (share completed), ``crash_free_rate`` (share with no crash),
         ``mission_time_s_mean`` (over completed missions; None if none), ``served_mean``,
         ``averted_mean``, ``crashes_total``, ``path_length_m_mean``, ``slots_mean``,
-        ``return_mean``, ``missions`` and, when rows carry it, ``lower_bound_s_mean``.
+        ``return_mean``, ``missions`` and, when every row carries it, ``lower_bound_s_mean``
+        and the means of :data:`EXTRA_COUNTS` (``substitutions_mean``, ...).
     """
     done = [r for r in rows if r["completed"]]
     extra = {}
-    for key in ("lower_bound_s", "substitutions"):
+    for key in ("lower_bound_s", *EXTRA_COUNTS):
         if rows and all(key in r for r in rows):
             extra[f"{key}_mean"] = _mean([r[key] for r in rows])
     return extra | {

@@ -1,4 +1,4 @@
-"""The methods of the paper's comparison and the planners, by name (DESIGN.md section 5).
+"""The methods of the paper's comparison and the planners, by name (docs/design.md section 5).
 
 A *method* is a way to fly: a learned agent (TD3 or DDPG) with a shield mode, or a
 classical planner. Every method is used through the same :class:`Policy` interface,

@@ -1,4 +1,4 @@
-"""The world step: one UAV relay mission, slot by slot (DESIGN.md section 2, steps 2-7).
+"""The world step: one UAV relay mission, slot by slot (docs/design.md section 2, steps 2-7).
 
 Each ``Simulator.step(action)``:
     2. proposes p -> p' with the paper's kinematics over delta_s (with
@@ -17,7 +17,7 @@ Each ``Simulator.step(action)``:
        data min(R_bu, R_uk) * delta_2.
 Reward and termination live above this layer (the env).
 
-Choices where DESIGN.md is silent:
+Choices where docs/design.md is silent:
     * ``target_user`` and both target distances refer to the target at the START of the
       slot, also when the slot completes it.
     * Ties for the nearest GU go to the lowest index.
@@ -220,7 +220,7 @@ class Simulator:
 
     # the slot ------------------------------------------------------------------------
     def step(self, action: np.ndarray) -> SlotOutcome:
-        """Run one slot (DESIGN.md section 2, steps 2-7) for an action in [-1, 1]^3."""
+        """Run one slot (docs/design.md section 2, steps 2-7) for an action in [-1, 1]^3."""
         p = self._pos
         q, speed = _propose_move(p, action, self.cfg.uav.v_max_mps, self.cfg.slot.slot_s)
         clamped = False

@@ -1,4 +1,4 @@
-"""DESIGN.md section 6: imports point one way."""
+"""docs/design.md section 6: imports point one way."""
 
 import ast
 from pathlib import Path

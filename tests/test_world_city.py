@@ -41,7 +41,7 @@ def _rect_rect_m(lo_a, hi_a, lo_b, hi_b) -> float:
 
 
 def _check_rules(scene: Scene, cfg: Config) -> None:
-    """Assert every placement rule of DESIGN.md section 2 on one scene."""
+    """Assert every placement rule of docs/design.md section 2 on one scene."""
     c, a = cfg.city, cfg.area
     lo, hi = scene.box_min_m, scene.box_max_m
     assert np.all(lo[:, 2] == 0.0)

@@ -8,7 +8,7 @@ Presets (:data:`PRESETS`, validated by :func:`make_networks`):
   pooling to (batch, 2048); shared FC 2048->4096->2048; one head per action component,
   FC 2048->512->128->1, tanh. The critic has the same encoder, concatenates the action
   after pooling, FC (2048 + A)->4096->2048 and a single head ->512->128->1 giving Q.
-  Convs are 3x3, stride 2, padding 1, ReLU after every layer but the outputs (DESIGN.md
+  Convs are 3x3, stride 2, padding 1, ReLU after every layer but the outputs (docs/design.md
   section 5; the paper gives no strides). On 2 x 100 x 100 inputs the maps go
   100 -> 50 -> 25 (branches) -> 13 -> 7 (fusion). For a GPU.
 - ``compact`` (our choice, the default without a GPU): the paper's per-channel

@@ -91,7 +91,7 @@ class LawnEnv(gym.Env):
     """One UAV relays a base station's data to K ground users in an unknown city.
 
     ## Description
-    The paper's MDP (section IV-B) over the world of DESIGN.md section 2. Each episode
+    The paper's MDP (section IV-B) over the world of docs/design.md section 2. Each episode
     is one mission: a city of axis-aligned buildings the UAV does not know, K GUs on the
     ground and a visiting order (the schedule) from ``cfg.scheduler.method``. Each slot
     (1.2 s) the UAV flies, a safety shield may veto the move, the UAV senses the
@@ -245,7 +245,7 @@ class LawnEnv(gym.Env):
         }
 
     def episode_metrics(self) -> dict[str, Any]:
-        """DESIGN.md section 3's episode metrics of the mission so far (numbers only)."""
+        """docs/design.md section 3's episode metrics of the mission so far (numbers only)."""
         sim = self.sim
         all_served = bool(np.all(sim.served))
         completed = all_served and sim.crashes_total == 0

@@ -1,4 +1,4 @@
-"""The state s^t = [S1, S2] (DESIGN.md section 3, the paper's section IV-B).
+"""The state s^t = [S1, S2] (docs/design.md section 3, the paper's section IV-B).
 
 Both channels are float32 (m, n) maps over the state grid (cells indexed ``[ix, iy]``,
 cell centres at ``((ix + 0.5) * cell_x_m, (iy + 0.5) * cell_y_m)``), scaled, then
@@ -14,7 +14,7 @@ clipped, into [-1, 1]:
   sensing-footprint disk (radius ``z * tan(beta_sen)``, value ``z / z_max``). Buildings
   are drawn over the disk, so no obstacle is hidden.
 
-Choice where DESIGN.md is silent: the paper draws the UAV circle with the value
+Choice where docs/design.md is silent: the paper draws the UAV circle with the value
 ``z``; we scale it by ``z_max`` so that it lies in [0, 1] like the other entries.
 
 Speed: each GU's APF patch is computed once per episode (:meth:`ObservationBuilder.reset`),

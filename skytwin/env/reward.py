@@ -1,4 +1,4 @@
-"""The reward r^t (DESIGN.md section 3, the paper's section IV-B), as named terms.
+"""The reward r^t (docs/design.md section 3, the paper's section IV-B), as named terms.
 
 r^t = g(r_s) (+ r7 on the completing slot), g(x) = 2 / (1 + e^-x) - 1 = tanh(x / 2),
 r_s = r1 + r2 + r3 + r4 + r5 + r6:

@@ -3,7 +3,7 @@
 Every function is vectorised: distances, LoS flags and fading powers may be scalars or
 arrays of any (broadcastable) shape, e.g. (K,) for K UAV-GU links at once.
 
-Model (DESIGN.md section 1):
+Model (docs/design.md section 1):
     PL [dB] = 20 log10(d) + 20 log10(f_c) + 20 log10(4 pi / c), c = 299 792 458 m/s;
     LSF [dB] = PL + gamma_LoS (LoS) or PL + gamma_NLoS (NLoS), a fixed excess loss;
     R [bit/s] = B log2(1 + p |h|^2 / N_0), |h|^2 = 10^(-LSF/10) * fading power;

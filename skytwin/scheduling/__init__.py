@@ -1,4 +1,4 @@
-"""User scheduling (DESIGN.md section 4): order the GUs before the flight.
+"""User scheduling (docs/design.md section 4): order the GUs before the flight.
 
 The open path from the UAV start through every GU, cost = total 3-D distance.
 ``solve(method, users_m, start_m, rng, cfg)`` runs one of :data:`SOLVERS`: the paper's

@@ -13,7 +13,7 @@ perturb the best path with a random double-bridge kick (cut it into A B C D afte
 start, reconnect as A C B D, a move 2-opt and or-opt cannot undo in one step),
 polish again, and keep the result only if it is shorter (iterated local search,
 Lourenco, Martin and Stuetzle). The output is never longer than the input.
-Our choice where DESIGN.md is silent: a plain 2-opt / or-opt local optimum left
+Our choice where docs/design.md is silent: a plain 2-opt / or-opt local optimum left
 0.7 % (K = 20) and 2.7 % (K = 50) on the table in ``benchmarks/scheduling.py``; the
 kicks bring it well under the targets (0.5 % and 3 %) in well under 100 ms.
 """

@@ -4,7 +4,7 @@ Cell ``[ix, iy]`` covers x in [ix * cell_x, (ix + 1) * cell_x) and y likewise; i
 is ((ix + 0.5) * cell_x, (iy + 0.5) * cell_y). A footprint of horizontal radius r around
 (x, y) holds every cell whose centre lies within r: dx^2 + dy^2 <= r^2 (closed disk).
 The sensing footprint has radius z tan(beta_sen), the communication footprint z tan(beta_com)
-(DESIGN.md sections 2 and 3).
+(docs/design.md sections 2 and 3).
 
 Footprints are computed on a small window (the cells whose centre can lie in the disk),
 so a slot touches a few hundred cells, never the whole m x n grid.

@@ -1,4 +1,4 @@
-"""The DT safety shield (DESIGN.md section 2, step 3) and fast exact segment tests.
+"""The DT safety shield (docs/design.md section 2, step 3) and fast exact segment tests.
 
 The shield cancels a proposed move p -> p' when the segment leaves the area (x, y outside
 [0, size], z outside [z_min, z_max]) or comes within the clearance of an obstacle that the
@@ -12,7 +12,7 @@ cells count depends on the mode:
 
 A UAV can find itself already within the clearance of a known obstacle: the cell was
 revealed only after the UAV got there (cells are whole 10 m squares, so a cell can
-reach up to 10 m closer than its building). Step 3 of DESIGN.md section 2 read
+reach up to 10 m closer than its building). Step 3 of docs/design.md section 2 read
 literally then vetoes every move from there, and the UAV hovers for the rest of the
 episode (we saw it in evaluations). Our rule for that case (documented in the note
 and in DESIGN-deviations of the README): the clearance for this move shrinks to the

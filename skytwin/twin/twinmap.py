@@ -1,6 +1,6 @@
 """The digital twin's map: what the UAV's sensing has revealed, and where it has served.
 
-``TwinMap`` keeps three (m, n) arrays (DESIGN.md section 2):
+``TwinMap`` keeps three (m, n) arrays (docs/design.md section 2):
     known           cells revealed so far this episode (the twin map);
     known_height_m  their TRUE heights (tallest building overlapping the cell, 0 if none),
                     0 on cells not yet known;

@@ -1,4 +1,4 @@
-"""Random city generation from a seed (DESIGN.md section 2).
+"""Random city generation from a seed (docs/design.md section 2).
 
 Buildings are axis-aligned boxes standing on the ground. They are placed by rejection
 sampling, one candidate at a time in draw order (the tests are vectorised over a batch

@@ -4,7 +4,7 @@ Boxes are closed and axis-aligned: a segment that touches a face, an edge or a c
 hits the box. A clearance margin ``c`` grows each box by ``c`` along every axis, so
 "within the clearance" means an L-infinity (Chebyshev) distance of at most ``c``: a
 conservative superset of the Euclidean margin, exact for the slab test. This is our
-reading of "passes within the 5 m clearance" (DESIGN.md section 2).
+reading of "passes within the 5 m clearance" (docs/design.md section 2).
 """
 
 from __future__ import annotations

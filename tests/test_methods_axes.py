@@ -1,0 +1,81 @@
+"""The registry's axes: scripted yardsticks, the target frame, the map-state variant."""
+
+import math
+
+import numpy as np
+
+from skytwin.config import Config
+from skytwin.env.frame import TargetFrame, absolute_action
+from skytwin.evaluate import fly
+from skytwin.methods import METHODS, SCRIPTED, ConstantPolicy, load_policy, make_env, yardstick
+from skytwin.substitute import SafeSubstitution
+from skytwin.world.city import scene_from_seed
+
+
+def test_only_the_paper_s_four_are_faithful():
+    assert {n for n, m in METHODS.items() if m.faithful} == {"dt-td3", "td3", "dt-ddpg", "ddpg"}
+
+
+def test_each_learned_family_has_the_yardstick_of_its_env():
+    assert yardstick(METHODS["dt-td3"]).name == "scripted"
+    assert yardstick(METHODS["ddpg-ego-safe"]).name == "scripted-ego-safe"
+    assert yardstick(METHODS["td3-map-safe"]).name == "scripted-map-safe"
+    assert yardstick(METHODS["dt-td3-ego"]) is None  # no scripted method in that env
+    assert set(SCRIPTED) == {"scripted", "scripted-ego-safe", "scripted-map-safe"}
+
+
+def test_a_scripted_policy_ignores_its_observation():
+    policy = load_policy(METHODS["scripted-map-safe"], Config())
+    assert isinstance(policy, ConstantPolicy)
+    a = policy.act(np.zeros((2, 100, 100), np.float32))
+    b = policy.act(np.ones((2, 100, 100), np.float32))
+    assert np.array_equal(a, b) and np.array_equal(a, [1.0, -1.0, 0.0])
+
+
+def test_the_map_safe_env_keeps_the_paper_s_state_and_clamps():
+    env = make_env(METHODS["dt-td3-map-safe"], Config())
+    assert isinstance(env, TargetFrame) and isinstance(env.env, SafeSubstitution)
+    assert env.observation_space.shape == (2, 100, 100)
+    assert env.unwrapped.cfg.uav.boundary == "clamp"
+    assert make_env(METHODS["dt-td3"], Config()).unwrapped.cfg.uav.boundary == "veto"
+
+
+def test_heading_zero_in_the_target_frame_flies_straight_at_the_target():
+    cfg = Config()
+    env = make_env(METHODS["dt-td3-map-safe"], cfg)
+    env.reset(seed=5, options={"scene": scene_from_seed(cfg, 5)})
+    sim = env.unwrapped.sim
+    target = sim.scene.users_m[sim.target_user()]
+
+    def horizontal_gap():
+        return math.dist(sim.position_m[:2], target[:2])
+
+    before = horizontal_gap()
+    env.step(np.array([1.0, 0.0, 0.0], np.float32))  # level, full speed, at the target
+    assert math.isclose(before - horizontal_gap(), 48.0, abs_tol=1e-6)
+
+
+def test_absolute_action_turns_the_heading_by_pi_a3():
+    for bearing in (0.0, 1.0, -2.5):
+        for a3 in (-0.5, 0.0, 0.25):
+            a = absolute_action(np.array([0.3, 0.1, a3]), bearing)
+            psi = (a[2] + 1.0) * math.pi
+            assert math.isclose(math.cos(psi), math.cos(bearing + math.pi * a3), abs_tol=1e-5)
+            assert math.isclose(math.sin(psi), math.sin(bearing + math.pi * a3), abs_tol=1e-5)
+
+
+def test_substitutions_split_into_boundary_and_obstacle():
+    cfg = Config()
+    env = make_env(METHODS["scripted-ego-safe"], cfg)
+    policy = load_policy(METHODS["scripted-ego-safe"], cfg)
+    for seed in (0, 1):
+        row = fly(env, policy, scene_from_seed(cfg, 10**6 + seed), seed=seed)
+        assert row["substitutions"] == row["substitutions_boundary"] + row["substitutions_obstacle"]
+        assert row["substitutions_boundary"] > 0  # straight up at the ceiling, every slot
+
+
+def test_with_the_clamp_the_fixed_action_needs_no_boundary_substitution():
+    cfg = Config()
+    env = make_env(METHODS["scripted-map-safe"], cfg)
+    row = fly(env, load_policy(METHODS["scripted-map-safe"], cfg), scene_from_seed(cfg, 10**6))
+    assert row["substitutions_boundary"] == 0 and row["clamps"] > 0 and row["completed"]
