@@ -29,6 +29,12 @@ STYLE = {  # method -> colour, line style, marker, label
     "td3-ego-safe": ("tab:olive", "-", "X", "td3-ego-safe (our change)"),
     "dt-ddpg-ego-safe": ("goldenrod", "--", "<", "dt-ddpg-ego-safe (our change)"),
     "ddpg-ego-safe": ("teal", "--", ">", "ddpg-ego-safe (our change)"),
+    "dt-td3-map-safe": ("darkred", "-", "h", "dt-td3-map-safe (paper's state, our change)"),
+    "td3-map-safe": ("navy", "-", "H", "td3-map-safe (paper's state, our change)"),
+    "dt-ddpg-map-safe": ("darkorange", "--", "d", "dt-ddpg-map-safe (paper's state, ours)"),
+    "ddpg-map-safe": ("darkgreen", "--", "8", "ddpg-map-safe (paper's state, ours)"),
+    "scripted-map-safe": ("black", (0, (1, 1)), "|", "scripted-map-safe (fixed action)"),
+    "scripted-ego-safe": ("0.45", (0, (1, 1)), "_", "scripted-ego-safe (fixed action)"),
 }
 
 

@@ -170,6 +170,7 @@ class LawnEnv(gym.Env):
         self.observation_space = spaces.Box(-1.0, 1.0, shape, np.float32)
         self._builder = ObservationBuilder(self.cfg)
         self.sim: Simulator | None = None
+        self.last_outcome = None
         self._return = 0.0
 
     def reset(
@@ -211,6 +212,7 @@ class LawnEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         check_action(action)
         outcome = self.sim.step(action)
+        self.last_outcome = outcome  # what happened in the slot, for diagnostics
         terms = reward_terms(outcome, self.cfg)
         self._return += terms["total"]
         terminated = bool(outcome.done)

@@ -1,0 +1,88 @@
+"""What a method does on held-out cities: its actions and why its moves were vetoed.
+
+``python -m experiments.diagnose METHOD [N]`` flies the shipped policy of ``METHOD`` on
+the first N held-out evaluation cities and prints a JSON object: the mean and standard
+deviation of each action component over all slots (a state-independent actor has
+standard deviation 0), the share of vetoed slots by reason (``ceiling``, ``floor``,
+``wall``: the end point left the flight box; ``obstacle``: a known building), the
+altitude the UAV ends at, and per mission the slot from which it stopped moving for
+good (a hover to the end of the episode).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections import Counter
+
+import numpy as np
+
+from skytwin.config import Config
+from skytwin.evaluate import HELDOUT_SEED_BASE
+from skytwin.methods import get_method, load_policy, make_env
+from skytwin.world.city import scene_from_seed
+
+
+def veto_reason(proposed_m: np.ndarray, cfg: Config) -> str:
+    """Why a vetoed move's end point was refused: the band, the area, or an obstacle."""
+    x, y, z = proposed_m
+    if z > cfg.uav.z_max_m:
+        return "ceiling"
+    if z < cfg.uav.z_min_m:
+        return "floor"
+    if not (0.0 <= x <= cfg.area.size_x_m and 0.0 <= y <= cfg.area.size_y_m):
+        return "wall"
+    return "obstacle"
+
+
+def _fly(env, policy, scene, seed: int, cfg: Config) -> dict:
+    """One mission: its actions, veto reasons, final altitude and last moving slot."""
+    obs, _ = env.reset(seed=seed, options={"scene": scene})
+    policy.reset(env)
+    actions, reasons, last_move, done = [], Counter(), 0, False
+    while not done:
+        action = policy.act(obs, env)
+        obs, _, terminated, truncated, info = env.step(action)
+        out = env.unwrapped.last_outcome
+        actions.append(np.asarray(action, dtype=float))
+        if out.averted:
+            reasons[veto_reason(np.asarray(out.proposed_m), cfg)] += 1
+        if out.moved_m > 0.0:
+            last_move = out.t
+        done = terminated or truncated
+    z = float(env.unwrapped.sim.position_m[2])
+    return {"actions": actions, "reasons": reasons, "z_end_m": z, "last_move_slot": last_move,
+            "slots": int(info["slots"]), "completed": bool(info["completed"])}  # fmt: skip
+
+
+def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
+    """The summary described in the module docstring for ``missions`` held-out cities."""
+    cfg = cfg or Config()
+    method = get_method(name)
+    env, policy = make_env(method, cfg), load_policy(method, cfg)
+    runs = []
+    for i in range(missions):
+        seed = HELDOUT_SEED_BASE + i
+        runs.append(_fly(env, policy, scene_from_seed(cfg, seed), seed, cfg))
+    actions = np.concatenate([np.array(r["actions"]) for r in runs])
+    reasons = sum((r["reasons"] for r in runs), Counter())
+    vetoed = sum(reasons.values())
+    return {
+        "method": name,
+        "missions": missions,
+        "slots": int(len(actions)),
+        "completed": sum(r["completed"] for r in runs),
+        "action_mean": np.round(actions.mean(axis=0), 3).tolist(),
+        "action_std": np.round(actions.std(axis=0), 3).tolist(),
+        "vetoed_share_of_slots": round(vetoed / len(actions), 3),
+        "veto_reasons": {k: round(v / max(vetoed, 1), 3) for k, v in reasons.most_common()},
+        "z_end_m": [round(r["z_end_m"], 1) for r in runs],
+        "hover_from_slot": [
+            r["last_move_slot"] if r["last_move_slot"] < r["slots"] else None for r in runs
+        ],  # fmt: skip
+    }
+
+
+if __name__ == "__main__":
+    n = int(sys.argv[2]) if len(sys.argv) > 2 else 10
+    print(json.dumps(diagnose(sys.argv[1], n)))

@@ -1,0 +1,57 @@
+"""The ablation table against the scripted yardsticks, and the veto diagnosis."""
+
+import json
+
+import numpy as np
+
+from experiments.diagnose import veto_reason
+from experiments.report import ablation_table, changes_from_paper
+from skytwin.config import Config
+
+
+def _rows(times, **extra):
+    return [
+        {"scenario": i, "completed": t is not None, "mission_time_s": t, **extra}
+        for i, t in enumerate(times)
+    ]
+
+
+def _write(folder, name, rows):
+    agg = {
+        "completion_rate": np.mean([r["completed"] for r in rows]),
+        "crash_free_rate": 1.0,
+        "mission_time_s_mean": float(
+            np.mean([r["mission_time_s"] for r in rows if r["completed"]])
+        ),
+    }
+    (folder / f"{name}.json").write_text(json.dumps({"aggregate": agg, "scenarios": rows}))
+
+
+def test_the_learned_method_is_paired_with_the_scripted_one_of_its_env(tmp_path):
+    counts = {"substitutions_boundary": 0, "substitutions_obstacle": 2, "clamps": 30}
+    _write(tmp_path, "dt-td3-map-safe", _rows([50.0, 52.0, 54.0, None], **counts))
+    _write(tmp_path, "scripted-map-safe", _rows([51.0, 53.0, 56.0, 60.0], **counts))
+    _write(tmp_path, "planner-oracle", _rows([50.0, 52.0, 54.0, 55.0]))
+    table = ablation_table(tmp_path, models=tmp_path / "no-models")
+    row = next(line for line in table.splitlines() if "`dt-td3-map-safe`" in line)
+    cells = [c.strip() for c in row.split("|")]
+    assert cells[4] == "75%" and cells[6] == "52.0" and cells[7] == "1.00"
+    assert cells[8].startswith("-1.3 ± ") and cells[8].endswith("(3)")  # diffs -1, -1, -2
+    assert cells[9] == "0.0 / 2.0" and cells[10] == "30.0"
+    assert "planner-oracle" not in table
+
+
+def test_changes_are_read_off_the_registry():
+    assert changes_from_paper("dt-td3") == "none (the paper's)"
+    assert changes_from_paper("td3-map-safe") == (
+        "target-relative heading, substituting shield, clamped band"
+    )
+    assert changes_from_paper("scripted").startswith("fixed action")
+
+
+def test_veto_reasons():
+    cfg = Config()
+    assert veto_reason(np.array([500.0, 500.0, 150.0]), cfg) == "ceiling"
+    assert veto_reason(np.array([500.0, 500.0, 5.0]), cfg) == "floor"
+    assert veto_reason(np.array([-3.0, 500.0, 50.0]), cfg) == "wall"
+    assert veto_reason(np.array([500.0, 500.0, 50.0]), cfg) == "obstacle"
