@@ -141,9 +141,10 @@ def _learned(name: str, algo: str, shield: str, description: str, **axes: Any) -
 
 _EGO = {"state": "ego", "preset": "mlp", "frame": "target"}
 _EGO_SAFE = _EGO | {"substitute": True}
-_MAP_SAFE = {"frame": "target", "substitute": True, "boundary": "clamp"}
-"""The map-state variant that flies: the paper's state and conv nets (``compact``),
-the heading relative to the target, the substituting shield and the clamped band."""
+_MAP_SAFE = {"frame": "target", "substitute": True, "boundary": "clamp", "preset": "compact-loc"}
+"""The map-state variant that flies: the paper's state read by conv nets that can
+localise (``compact-loc``: ``compact`` with spatial soft-argmax keypoints), the heading
+relative to the target, the substituting shield and the clamped band."""
 
 METHODS: dict[str, Method] = {
     m.name: m

@@ -159,7 +159,7 @@ class _Run:
             "episodes": c.episode,
             "updates": self.agent.n_updates,
             "wall_time_s": round(c.wall_s, 1),
-            "best_validation": {"completion_rate": c.best_score[0], "return_mean": c.best_score[1]},
+            "best_validation": _best_validation(c.best_score),
             "config": to_dict(self.cfg),
             "torch_threads": self.spec.threads,
         }
@@ -193,6 +193,9 @@ class _Run:
         while not done:
             action = self.action(obs)
             next_obs, reward, terminated, truncated, info = self.env.step(action)
+            cut = not (terminated or truncated) and self.counters.step + 1 >= self.spec.steps
+            if cut:  # the run's last step: truncate the episode here, with its metrics
+                truncated, info = True, info | self.env.unwrapped.episode_metrics()
             next_stored = self.agent.preprocess(next_obs)
             self.buffer.add(stored, action, reward, next_stored, terminated, truncated)
             obs, stored, done = next_obs, next_stored, terminated or truncated
@@ -219,6 +222,13 @@ class _Run:
             self.counters.best_score = score
             save_policy(self.agent, self.out / "policy.pt", self.meta())
         return agg
+
+
+def _best_validation(score: tuple) -> dict[str, float] | None:
+    """The best validation score as JSON (None before any validation: no -Infinity)."""
+    if not all(math.isfinite(v) for v in score):
+        return None
+    return {"completion_rate": score[0], "return_mean": score[1]}
 
 
 LOSS_COLUMNS = ("critic_loss", "q_mean", "actor_loss")

@@ -148,4 +148,27 @@ def test_presets_and_spaces_are_validated():
         make_networks("compact", spaces.Box(-1, 1, (3,)), ACT)
     with pytest.raises(ValueError, match="1-D Box"):
         make_networks("compact", IMG, spaces.Discrete(3))
-    assert set(PRESETS) == {"paper", "compact", "compact-v1", "mlp"}
+    assert set(PRESETS) == {"paper", "compact", "compact-loc", "compact-v1", "mlp"}
+
+
+def test_soft_argmax_finds_a_lone_bright_pixel():
+    from skytwin.agents.networks import SpatialSoftArgmax
+
+    keypoints = SpatialSoftArgmax(2, (10, 10), 1)
+    with torch.no_grad():
+        keypoints.score.weight[:] = torch.tensor([[60.0, 0.0]])
+        keypoints.score.bias[:] = 0.0
+    x = torch.zeros(3, 2, 10, 10)
+    for b, (i, j) in enumerate([(0, 0), (9, 0), (4, 7)]):
+        x[b, 0, i, j] = 1.0
+    grid = torch.linspace(-1, 1, 10)
+    want = torch.tensor([[grid[0], grid[0]], [grid[9], grid[0]], [grid[4], grid[7]]])
+    torch.testing.assert_close(keypoints(x), want, atol=1e-4, rtol=0)
+
+
+def test_compact_loc_appends_keypoints_to_the_compact_features():
+    torch.manual_seed(0)
+    stem, actor, critics = make_networks("compact-loc", IMG, ACT)
+    features = actor.encoder(stem(torch.rand(2, 2, 100, 100)))
+    assert features.shape == (2, 16 * 5 * 5 + 2 * 4)
+    assert critics[0](stem(torch.rand(2, 2, 100, 100)), torch.zeros(2, 3)).shape == (2,)

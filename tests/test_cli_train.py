@@ -26,6 +26,36 @@ def _rows(path):
         return list(csv.DictReader(f))
 
 
+def _strict_json(text):
+    """json.loads that refuses NaN and +-Infinity (not JSON; JavaScript rejects them)."""
+
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_the_record_is_valid_json_before_any_validation(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    result = _train(tmp_path / "run", config, 40, "--eval-every", "100")
+    assert result.exit_code == 0, result.output
+    record = _strict_json((tmp_path / "run" / "policy.json").read_text())
+    assert record["best_validation"] is None
+
+
+def test_a_run_stops_at_its_step_budget_mid_episode(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    result = _train(tmp_path / "run", config, 50)
+    assert result.exit_code == 0, result.output
+    record = json.loads((tmp_path / "run" / "policy.json").read_text())
+    assert record["steps"] == 50 and record["episodes"] == 3  # 20 + 20 + a cut 10
+    rows = _rows(tmp_path / "run" / "train.csv")
+    assert [int(r["length"]) for r in rows] == [20, 20, 10]
+    assert rows[-1]["slots"] == "10.0" and rows[-1]["completed"] == "0"
+
+
 def test_train_then_resume(tmp_path):
     config = tmp_path / "short.toml"
     config.write_text(SHORT)

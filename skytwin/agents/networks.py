@@ -23,6 +23,12 @@ Presets (:data:`PRESETS`, validated by :func:`make_networks`):
   no parameters, so this is the same maths at 1/25 of the memory, the int8 rounding
   of the buffer now coming after the pooling). Measured costs are
   in ``benchmarks/td3_update.py`` and the README.
+- ``compact-loc``: ``compact`` plus 4 spatial soft-argmax keypoints
+  (:class:`SpatialSoftArgmax`) read off the maps pooled to 10 x 10 (100 m cells; the
+  softmax weighting locates finer than a cell) and appended to the features,
+  so the networks can read where the UAV and the target GU are (the ``*-map-safe``
+  methods; measured: without them the map-safe critic could not tell a heading at
+  the target from one away from it, see the README).
 - ``compact-v1``: the earlier ``compact`` (the paper's topology narrow: branches 4->8,
   fusion 16->32 with 3x3 stride-2 convs, CBAM with reduction 4, global average
   pooling, FC 32->128->64, heads ->32->16->1, the same 5x5 stem); kept so that the
@@ -80,11 +86,17 @@ class PatchPreset:
     """Average-pooling factor applied to the input first."""
     patch: int = 4
     """Kernel size and stride of the first branch convolution."""
+    keypoints: int = 0
+    """Spatial soft-argmax keypoints read off the pooled maps (0: none; see
+    :class:`SpatialSoftArgmax`)."""
+    keypoint_pool: int = 2
+    """Average pooling of the stem's maps before the keypoints (20 -> 10 cells)."""
 
 
 PRESETS: dict[str, ConvPreset | PatchPreset | tuple[int, ...]] = {
     "paper": ConvPreset((128, 256), (1024, 2048), (4096, 2048), (512, 128), 16),
     "compact": PatchPreset((8, 16), 16, (128, 64), (32, 16), stem_pool=5),
+    "compact-loc": PatchPreset((8, 16), 16, (128, 64), (32, 16), stem_pool=5, keypoints=4),
     "compact-v1": ConvPreset((4, 8), (16, 32), (128, 64), (32, 16), 4, stem_pool=5),
     "mlp": (256, 256),
 }
@@ -193,6 +205,38 @@ class PatchConv(nn.Module):
         return out.reshape(g, b, h // k, w // k, -1)
 
 
+class SpatialSoftArgmax(nn.Module):
+    """Keypoints: the expected (x, y) of a softmax over the map of a 1x1 conv's outputs.
+
+    Each of K keypoints scores every pixel by a learned linear function of the input
+    channels, takes a softmax over the pixels and returns the expected pixel position,
+    in [-1, 1] (Levine et al. 2016's spatial soft-argmax). On the paper's state a
+    keypoint can sit on the UAV's disk (positive in S1 and S2) or on the deepest APF
+    well (the target GU), so the networks can read where the UAV and the target are.
+
+    Args:
+        channels: C input channels.
+        hw: (H, W) of the input maps.
+        keypoints: K.
+    """
+
+    def __init__(self, channels: int, hw: tuple[int, int], keypoints: int) -> None:
+        super().__init__()
+        self.score = nn.Linear(channels, keypoints)
+        nn.init.normal_(self.score.weight, std=3.0)  # peaky from the start
+        ys, xs = torch.meshgrid(
+            torch.linspace(-1.0, 1.0, hw[0]), torch.linspace(-1.0, 1.0, hw[1]), indexing="ij"
+        )
+        self.register_buffer("grid", torch.stack([ys.flatten(), xs.flatten()], 1), False)
+        self.out_features = 2 * keypoints
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, 2K): each keypoint's expected (row, column) in [-1, 1]."""
+        scores = self.score.weight @ x.flatten(2) + self.score.bias[:, None]  # (B, K, HW)
+        weights = torch.softmax(scores, dim=2)  # over the pixels, the contiguous axis
+        return (weights @ self.grid).flatten(1)
+
+
 class PatchEncoder(nn.Module):
     """Per-channel patch-conv branches, pointwise fusion, flattened features (no attention).
 
@@ -210,13 +254,24 @@ class PatchEncoder(nn.Module):
         self.conv2 = PatchConv(n_channels, b1, b2, 1)
         self.fusion = nn.Linear(n_channels * b2, preset.fusion)  # a 1x1 conv, channels-last
         self.out_features = preset.fusion * h * w
+        self.keypoints = None
+        if preset.keypoints:
+            pool = preset.keypoint_pool
+            self.keypoints = nn.Sequential(
+                nn.AvgPool2d(pool),
+                SpatialSoftArgmax(n_channels, (hw[0] // pool, hw[1] // pool), preset.keypoints),
+            )
+            self.out_features += 2 * preset.keypoints
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Features (B, F) of observations (B, C, H, W)."""
         x = obs.transpose(0, 1).unsqueeze(-1)  # (G, B, H, W, 1)
         x = torch.relu(self.conv2(torch.relu(self.conv1(x))))
         x = x.permute(1, 2, 3, 0, 4).flatten(3)  # (B, h, w, G * C)
-        return torch.relu(self.fusion(x)).flatten(1)
+        features = torch.relu(self.fusion(x)).flatten(1)
+        if self.keypoints is None:
+            return features
+        return torch.cat([features, self.keypoints(obs)], dim=1)
 
 
 class GroupedHeads(nn.Module):
