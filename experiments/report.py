@@ -247,6 +247,8 @@ def changes_from_paper(name: str) -> str:
         changes.append("ego vector state")
     if m.frame == "target":
         changes.append("target-relative heading")
+    if m.frame == "cone":
+        changes.append("heading within 45 degrees of the target")
     if m.substitute:
         changes.append("substituting shield")
     if m.boundary == "clamp":

@@ -92,7 +92,8 @@ def _method_or_fail(name: str):
 def train(
     method: str = typer.Option("dt-td3", help=_LEARNED_HELP),
     preset: str = typer.Option(
-        None, help="network preset: compact, compact-v1, mlp, paper (default: the method's)"
+        None,
+        help="network preset: compact, compact-loc, compact-v1, mlp, paper (default: the method's)",
     ),
     steps: int = typer.Option(100_000, min=1, help="environment steps in total"),
     seed: int = typer.Option(0, help="training seed (agent, env rng, scenes)"),

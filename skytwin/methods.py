@@ -82,9 +82,10 @@ class Method:
         preset: the network preset it trains with by default.
         substitute: train and fly through :class:`skytwin.substitute.SafeSubstitution`
             (a shield that replaces a vetoed move by a safe one; ours).
-        frame: the heading the action commands: ``"absolute"`` (the paper's psi_hor) or
-            ``"target"`` (relative to the bearing of the target GU; ours). The ego state
-            always flies in the target frame (:class:`skytwin.ego_state.EgoWrapper`).
+        frame: the heading the action commands: ``"absolute"`` (the paper's psi_hor),
+            ``"target"`` (relative to the bearing of the target GU, +-pi; ours) or
+            ``"cone"`` (the same, +-pi/4; ours), see :mod:`skytwin.env.frame`. The ego
+            state always flies in the target frame (:class:`skytwin.ego_state.EgoWrapper`).
         boundary: ``uav.boundary`` the method flies with: ``"veto"`` (the paper) or
             ``"clamp"`` (moves kept inside the flight box; ours).
         action: the fixed action of a scripted method, in its frame.
@@ -146,6 +147,9 @@ _MAP_SAFE = {"frame": "target", "substitute": True, "boundary": "clamp", "preset
 localise (``compact-loc``: ``compact`` with spatial soft-argmax keypoints), the heading
 relative to the target, the substituting shield and the clamped band."""
 
+_MAP_CONE = _MAP_SAFE | {"frame": "cone"}
+"""As ``_MAP_SAFE`` with the heading limited to +-45 degrees around the target bearing."""
+
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
@@ -175,15 +179,15 @@ METHODS: dict[str, Method] = {
         _learned("dt-td3-map-safe", "td3", "twin",
                  "dt-td3 on the paper's maps: target frame, substitution, clamp (our change)",
                  **_MAP_SAFE),
-        _learned("td3-map-safe", "td3", "snapshot",
-                 "td3 on the paper's maps: target frame, substitution, clamp (our change)",
-                 **_MAP_SAFE),
-        _learned("dt-ddpg-map-safe", "ddpg", "twin",
-                 "dt-ddpg on the paper's maps: target frame, substitution, clamp (our change)",
-                 **_MAP_SAFE),
-        _learned("ddpg-map-safe", "ddpg", "snapshot",
-                 "ddpg on the paper's maps: target frame, substitution, clamp (our change)",
-                 **_MAP_SAFE),
+        _learned("dt-td3-map-cone", "td3", "twin",
+                 "dt-td3 on the paper's maps: +-45 degree target cone, substitution, clamp",
+                 **_MAP_CONE),
+        _learned("td3-map-cone", "td3", "snapshot",
+                 "td3 on the paper's maps: +-45 degree target cone, substitution, clamp",
+                 **_MAP_CONE),
+        _learned("dt-ddpg-map-cone", "ddpg", "twin",
+                 "dt-ddpg on the paper's maps: +-45 degree target cone, substitution, clamp",
+                 **_MAP_CONE),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),
@@ -193,6 +197,9 @@ METHODS: dict[str, Method] = {
         Method("scripted-map-safe", "scripted", "twin",
                "fixed action (1, -1, 0) in the *-map-safe env (no learning)",
                action=FULL_AHEAD, **_MAP_SAFE),
+        Method("scripted-map-cone", "scripted", "twin",
+               "fixed action (1, -1, 0) in the *-map-cone env (no learning)",
+               action=FULL_AHEAD, **_MAP_CONE),
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
@@ -244,10 +251,10 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
         from skytwin.ego_state import EgoWrapper
 
         env = EgoWrapper(env)  # the ego state, and the target frame with it
-    elif method.frame == "target":
+    elif method.frame != "absolute":
         from skytwin.env.frame import TargetFrame
 
-        env = TargetFrame(env)
+        env = TargetFrame(env, method.frame)
     return env
 
 

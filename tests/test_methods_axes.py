@@ -19,9 +19,15 @@ def test_only_the_paper_s_four_are_faithful():
 def test_each_learned_family_has_the_yardstick_of_its_env():
     assert yardstick(METHODS["dt-td3"]).name == "scripted"
     assert yardstick(METHODS["ddpg-ego-safe"]).name == "scripted-ego-safe"
-    assert yardstick(METHODS["td3-map-safe"]).name == "scripted-map-safe"
+    assert yardstick(METHODS["dt-td3-map-safe"]).name == "scripted-map-safe"
+    assert yardstick(METHODS["td3-map-cone"]).name == "scripted-map-cone"
     assert yardstick(METHODS["dt-td3-ego"]) is None  # no scripted method in that env
-    assert set(SCRIPTED) == {"scripted", "scripted-ego-safe", "scripted-map-safe"}
+    assert set(SCRIPTED) == {
+        "scripted",
+        "scripted-ego-safe",
+        "scripted-map-safe",
+        "scripted-map-cone",
+    }
 
 
 def test_a_scripted_policy_ignores_its_observation():
@@ -79,3 +85,14 @@ def test_with_the_clamp_the_fixed_action_needs_no_boundary_substitution():
     env = make_env(METHODS["scripted-map-safe"], cfg)
     row = fly(env, load_policy(METHODS["scripted-map-safe"], cfg), scene_from_seed(cfg, 10**6))
     assert row["substitutions_boundary"] == 0 and row["clamps"] > 0 and row["completed"]
+
+
+def test_the_cone_frame_never_turns_more_than_45_degrees_from_the_target():
+    for bearing in (0.3, -2.0):
+        for a3 in (-1.0, -0.4, 1.0):
+            a = absolute_action(np.array([1.0, 0.0, a3]), bearing, math.pi / 4)
+            psi = (a[2] + 1.0) * math.pi
+            turn = math.atan2(math.sin(psi - bearing), math.cos(psi - bearing))
+            assert abs(turn) <= math.pi / 4 + 1e-6 and math.isclose(
+                turn, math.pi / 4 * a3, abs_tol=1e-5
+            )

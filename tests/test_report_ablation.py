@@ -43,7 +43,7 @@ def test_the_learned_method_is_paired_with_the_scripted_one_of_its_env(tmp_path)
 
 def test_changes_are_read_off_the_registry():
     assert changes_from_paper("dt-td3") == "none (the paper's)"
-    assert changes_from_paper("td3-map-safe") == (
+    assert changes_from_paper("dt-td3-map-safe") == (
         "target-relative heading, substituting shield, clamped band"
     )
     assert changes_from_paper("scripted").startswith("fixed action")
