@@ -30,10 +30,9 @@ STYLE = {  # method -> colour, line style, marker, label
     "dt-ddpg-ego-safe": ("goldenrod", "--", "<", "dt-ddpg-ego-safe (our change)"),
     "ddpg-ego-safe": ("teal", "--", ">", "ddpg-ego-safe (our change)"),
     "dt-td3-map-safe": ("darkred", "-", "h", "dt-td3-map-safe (paper's state, our change)"),
-    "td3-map-safe": ("navy", "-", "H", "td3-map-safe (paper's state, our change)"),
-    "dt-ddpg-map-safe": ("darkorange", "--", "d", "dt-ddpg-map-safe (paper's state, ours)"),
-    "ddpg-map-safe": ("darkgreen", "--", "8", "ddpg-map-safe (paper's state, ours)"),
+    "dt-td3-map-cone": ("crimson", "-", "h", "dt-td3-map-cone (paper's state, our change)"),
     "scripted-map-safe": ("black", (0, (1, 1)), "|", "scripted-map-safe (fixed action)"),
+    "scripted-map-cone": ("black", (0, (1, 1)), "|", "scripted-map-cone (fixed action)"),
     "scripted-ego-safe": ("0.45", (0, (1, 1)), "_", "scripted-ego-safe (fixed action)"),
 }
 

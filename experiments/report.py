@@ -25,7 +25,8 @@ DENSE_DIR = EVALUATION_DIR / "dense"
 EVALUATION_ORDER = (
     "dt-td3", "td3", "dt-ddpg", "ddpg", "scripted", "dt-td3-ego", "td3-ego",
     "dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe", "scripted-ego-safe",
-    "dt-td3-map-safe", "td3-map-safe", "dt-ddpg-map-safe", "ddpg-map-safe", "scripted-map-safe",
+    "dt-td3-map-safe", "scripted-map-safe",
+    "dt-td3-map-cone", "scripted-map-cone",
     "planner-oracle", "planner-twin",
 )  # fmt: skip
 
@@ -83,10 +84,6 @@ PAIRS = (
     ("dt-ddpg-ego-safe", "ddpg-ego-safe"),
     ("td3-ego-safe", "ddpg-ego-safe"),
     ("dt-td3-ego-safe", "dt-ddpg-ego-safe"),
-    ("dt-td3-map-safe", "td3-map-safe"),
-    ("dt-ddpg-map-safe", "ddpg-map-safe"),
-    ("td3-map-safe", "ddpg-map-safe"),
-    ("dt-td3-map-safe", "dt-ddpg-map-safe"),
 )
 """(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
 
