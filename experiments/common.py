@@ -43,10 +43,10 @@ EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-
 """Our documented change (egocentric state, trained and flown with the substituting
 shield), one per paper method, so the paper's DT and TD3-vs-DDPG claims are also checked
 on policies that learned to fly within this machine's training budget."""
-MAP_METHODS = ("dt-td3-map-cone", "dt-td3-map-safe")
+MAP_METHODS = ("dt-td3-map-cone", "td3-map-cone", "dt-td3-map-safe")
 """The paper's map state read by conv nets, with the heading relative to the target,
-the substituting shield and the clamped band (``skytwin.methods``); their no-DT and
-DDPG siblings were not trained in this session's budget."""
+the substituting shield and the clamped band (``skytwin.methods``); the DDPG siblings
+were not trained in this session's budget."""
 SCRIPTED_METHODS = ("scripted-map-cone", "scripted-ego-safe")
 """The yardsticks that learn nothing (a fixed action in each variant family's env)."""
 EXTRA_METHODS = MAP_METHODS + EGO_METHODS + SCRIPTED_METHODS

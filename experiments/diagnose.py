@@ -86,3 +86,43 @@ def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
 if __name__ == "__main__":
     n = int(sys.argv[2]) if len(sys.argv) > 2 else 10
     print(json.dumps(diagnose(sys.argv[1], n)))
+
+
+def critic_scan(run_dir: str, name: str, scenario: int = 3, every: int = 10) -> dict:
+    """The first critic's Q over the heading a_3 in [-1, 1] along one held-out mission.
+
+    Loads ``run_dir/checkpoint.pt`` (a training run of ``name``), flies the actor on
+    held-out city ``scenario`` and, every ``every`` slots, evaluates Q(s, (a_1, a_2, a_3))
+    for five headings with the actor's own speed and vertical angle: a critic that
+    resolves the heading's effect is peaked near the best heading; a flat or monotone
+    Q drives the deterministic actor to a saturated heading.
+    """
+    import torch
+
+    from skytwin.agents.checkpoint import load_checkpoint
+    from skytwin.agents.td3 import TD3Agent
+    from skytwin.config import TD3Config
+
+    cfg = Config()
+    env = make_env(get_method(name), cfg)
+    state = load_checkpoint(f"{run_dir}/checkpoint.pt", required=("agent",))["agent"]
+    agent = TD3Agent(env.observation_space, env.action_space, TD3Config(**state["cfg"]),
+                     preset=state["preset"])  # fmt: skip
+    agent.load_state_dict(state)
+    grid = torch.linspace(-1.0, 1.0, 5)
+    seed = HELDOUT_SEED_BASE + scenario
+    obs, _ = env.reset(seed=seed, options={"scene": scene_from_seed(cfg, seed)})
+    rows, done, t = [], False, 0
+    while not done:
+        action = agent.act(obs)
+        if t % every == 0:
+            x = agent.stem(torch.from_numpy(obs)[None]).expand(5, -1, -1, -1)
+            acts = torch.stack([torch.full((5,), float(action[0])),
+                                torch.full((5,), float(action[1])), grid], 1)  # fmt: skip
+            with torch.no_grad():
+                q = agent.critics[0](x, acts).numpy()
+            rows.append({"slot": t, "action": np.round(action, 3).tolist(),
+                         "q": np.round(q, 1).tolist()})  # fmt: skip
+        obs, _, terminated, truncated, _ = env.step(action)
+        done, t = terminated or truncated, t + 1
+    return {"method": name, "updates": agent.n_updates, "a3": grid.tolist(), "slots": rows}

@@ -31,6 +31,7 @@ STYLE = {  # method -> colour, line style, marker, label
     "ddpg-ego-safe": ("teal", "--", ">", "ddpg-ego-safe (our change)"),
     "dt-td3-map-safe": ("darkred", "-", "h", "dt-td3-map-safe (paper's state, our change)"),
     "dt-td3-map-cone": ("crimson", "-", "h", "dt-td3-map-cone (paper's state, our change)"),
+    "td3-map-cone": ("navy", "-", "H", "td3-map-cone (paper's state, our change)"),
     "scripted-map-safe": ("black", (0, (1, 1)), "|", "scripted-map-safe (fixed action)"),
     "scripted-map-cone": ("black", (0, (1, 1)), "|", "scripted-map-cone (fixed action)"),
     "scripted-ego-safe": ("0.45", (0, (1, 1)), "_", "scripted-ego-safe (fixed action)"),

@@ -26,7 +26,7 @@ EVALUATION_ORDER = (
     "dt-td3", "td3", "dt-ddpg", "ddpg", "scripted", "dt-td3-ego", "td3-ego",
     "dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe", "scripted-ego-safe",
     "dt-td3-map-safe", "scripted-map-safe",
-    "dt-td3-map-cone", "scripted-map-cone",
+    "dt-td3-map-cone", "td3-map-cone", "scripted-map-cone",
     "planner-oracle", "planner-twin",
 )  # fmt: skip
 
@@ -84,6 +84,7 @@ PAIRS = (
     ("dt-ddpg-ego-safe", "ddpg-ego-safe"),
     ("td3-ego-safe", "ddpg-ego-safe"),
     ("dt-td3-ego-safe", "dt-ddpg-ego-safe"),
+    ("dt-td3-map-cone", "td3-map-cone"),
 )
 """(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
 
