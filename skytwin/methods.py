@@ -38,6 +38,8 @@ paper method, so the paper's comparisons can be made on policies that learned to
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -47,8 +49,23 @@ import numpy as np
 from skytwin.config import Config
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-MODELS_DIR = REPO_ROOT / "models" if (REPO_ROOT / "models").is_dir() else Path("models")
-"""Shipped policies: ``models/`` of the source tree (editable install), else ./models."""
+
+
+def models_dir() -> Path:
+    """Where the shipped policies are: the first folder that exists of these.
+
+    ``$SKYTWIN_MODELS``; ``models/`` of the source tree (a checkout or an editable
+    install); ``<prefix>/share/skytwin/models`` (a wheel install, ``pip install .``);
+    else ./models.
+    """
+    candidates = [REPO_ROOT / "models", Path(sys.prefix) / "share" / "skytwin" / "models"]
+    if os.environ.get("SKYTWIN_MODELS"):
+        candidates.insert(0, Path(os.environ["SKYTWIN_MODELS"]))
+    return next((p for p in candidates if p.is_dir()), Path("models"))
+
+
+MODELS_DIR = models_dir()
+"""The shipped policies (:func:`models_dir`)."""
 
 
 class MethodError(ValueError):
