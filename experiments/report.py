@@ -150,6 +150,20 @@ def _training(method: str, models: Path) -> str:
     return f"{r['wall_time_s'] / 60:.0f} min, {r['steps']} steps, {r.get('updates', '?')} upd"
 
 
+def _runs(folder: Path) -> dict[str, dict]:
+    """Every ``<method>.json`` of ``skytwin evaluate --json`` in ``folder``, by method."""
+    return {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
+
+
+def _oracle_times(runs: dict[str, dict]) -> dict[int, float]:
+    """Scenario -> planner-oracle's mission time, where the oracle completed."""
+    return {
+        r["scenario"]: r["mission_time_s"]
+        for r in runs.get("planner-oracle", {}).get("scenarios", [])
+        if r.get("completed")
+    }
+
+
 def evaluation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -> str:
     """The README's table: one row per ``<method>.json`` of ``skytwin evaluate --json``.
 
@@ -157,12 +171,8 @@ def evaluation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -
     over the oracle's on the same scenario (where the oracle completed), and over the
     scenario's lower bound (from any JSON that reports ``lower_bound_s``).
     """
-    runs = {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
-    oracle = {
-        r["scenario"]: r["mission_time_s"]
-        for r in runs.get("planner-oracle", {}).get("scenarios", [])
-        if r.get("completed")
-    }
+    runs = _runs(folder)
+    oracle = _oracle_times(runs)
     bound = {
         r["scenario"]: r["lower_bound_s"]
         for run in runs.values()
@@ -281,12 +291,8 @@ def ablation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -> 
     """
     from skytwin.methods import METHODS, yardstick
 
-    runs = {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
-    oracle = {
-        r["scenario"]: r["mission_time_s"]
-        for r in runs.get("planner-oracle", {}).get("scenarios", [])
-        if r.get("completed")
-    }
+    runs = _runs(folder)
+    oracle = _oracle_times(runs)
     head = (
         "| method | changes from the paper | nets | completion | crash-free | time [s] (completed) "
         "| x oracle | vs scripted: time diff [s] (95% CI; n) | subst. boundary / obstacle "
