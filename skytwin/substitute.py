@@ -106,9 +106,10 @@ class SafeSubstitution(gym.Wrapper):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Step the env with the safe substitute of ``action``."""
         p = tuple(float(v) for v in self.env.unwrapped.sim.position_m)
-        reason = self.unsafe_reason(p, np.clip(np.asarray(action, dtype=np.float32), -1, 1))
-        safe = self.safe_action(action)
+        safe = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        reason = self.unsafe_reason(p, safe)  # the move is checked once when it is safe
         if reason is not None:
+            safe = self.safe_action(action)
             self.counts["substitutions"] += 1
             self.counts[f"substitutions_{reason}"] += 1
         obs, reward, terminated, truncated, info = self.env.step(safe)
