@@ -101,11 +101,15 @@ class Method:
             (a shield that replaces a vetoed move by a safe one; ours).
         frame: the heading the action commands: ``"absolute"`` (the paper's psi_hor),
             ``"target"`` (relative to the bearing of the target GU, +-pi; ours) or
-            ``"cone"`` (the same, +-pi/4; ours), see :mod:`skytwin.env.frame`. The ego
+            ``"cone"`` (the same, +-pi/4; ours) or ``"narrow"`` (+-pi/12; ours), see
+            :mod:`skytwin.env.frame`. The ego
             state always flies in the target frame (:class:`skytwin.ego_state.EgoWrapper`).
         boundary: ``uav.boundary`` the method flies with: ``"veto"`` (the paper) or
             ``"clamp"`` (moves kept inside the flight box; ours).
         action: the fixed action of a scripted method, in its frame.
+        train_obstacle_ratio: (low, high): each training city's obstacle ratio is
+            drawn uniformly from it (ours); None trains on the config's cities.
+            Training only: evaluation and missions fly the config's cities.
     """
 
     name: str
@@ -120,6 +124,7 @@ class Method:
     frame: str = "absolute"
     boundary: str = "veto"
     action: tuple[float, float, float] | None = None
+    train_obstacle_ratio: tuple[float, float] | None = None
 
     @property
     def learned(self) -> bool:
@@ -167,6 +172,14 @@ relative to the target, the substituting shield and the clamped band."""
 _MAP_CONE = _MAP_SAFE | {"frame": "cone"}
 """As ``_MAP_SAFE`` with the heading limited to +-45 degrees around the target bearing."""
 
+_MAP_NARROW = _MAP_SAFE | {"frame": "narrow"}
+"""As ``_MAP_CONE`` with the heading limited to +-15 degrees: measured, the cone's actor
+saturates its heading at the cone's edge (paths 35 % longer than straight at the target)."""
+
+_EGO_MIX = _EGO_SAFE | {"train_obstacle_ratio": (0.01, 0.12)}
+"""As ``_EGO_SAFE``, trained on cities of obstacle ratio drawn from 0.01..0.12 (the
+default cities have about 0.025, the dense setting 0.10)."""
+
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
@@ -202,6 +215,12 @@ METHODS: dict[str, Method] = {
         _learned("td3-map-cone", "td3", "snapshot",
                  "td3 on the paper's maps: +-45 degree target cone, substitution, clamp",
                  **_MAP_CONE),
+        _learned("dt-td3-map-narrow", "td3", "twin",
+                 "dt-td3 on the paper's maps: +-15 degree target cone, substitution, clamp",
+                 **_MAP_NARROW),
+        _learned("dt-td3-ego-mix", "td3", "twin",
+                 "dt-td3-ego-safe trained on cities of mixed obstacle density (our change)",
+                 **_EGO_MIX),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),
@@ -214,6 +233,9 @@ METHODS: dict[str, Method] = {
         Method("scripted-map-cone", "scripted", "twin",
                "fixed action (1, -1, 0) in the *-map-cone env (no learning)",
                action=FULL_AHEAD, **_MAP_CONE),
+        Method("scripted-map-narrow", "scripted", "twin",
+               "fixed action (1, -1, 0) in the *-map-narrow env (no learning)",
+               action=FULL_AHEAD, **_MAP_NARROW),
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)

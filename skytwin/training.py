@@ -186,7 +186,7 @@ class _Run:
 
     def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
         """Run one training episode on a fresh city; its CSV row and last losses."""
-        obs, _ = self.env.reset()
+        obs, _ = self.env.reset(options=training_scene(self.method, self.env.unwrapped))
         stored = self.agent.preprocess(obs)  # what the buffer keeps: the stem's output
         losses: dict[str, float] = {}
         done, length = False, 0
@@ -222,6 +222,21 @@ class _Run:
             self.counters.best_score = score
             save_policy(self.agent, self.out / "policy.pt", self.meta())
         return agg
+
+
+def training_scene(method: Method, env: Any) -> dict[str, Any] | None:
+    """Reset options for a training episode: None (the env draws a city of its config),
+    or, for a method with ``train_obstacle_ratio`` (low, high), a city whose obstacle
+    ratio is drawn uniformly from it, all from the env's own ``np_random`` stream (so a
+    resumed run draws the same cities)."""
+    if method.train_obstacle_ratio is None:
+        return None
+    from skytwin.world.city import generate_scene
+
+    low, high = method.train_obstacle_ratio
+    ratio = float(env.np_random.uniform(low, high))
+    cfg = env.cfg.override({"city.obstacle_ratio": ratio})
+    return {"scene": generate_scene(cfg, env.np_random)}
 
 
 def _best_validation(score: tuple) -> dict[str, float] | None:

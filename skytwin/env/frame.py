@@ -11,6 +11,9 @@ computed from what the paper's state already shows (the UAV and the scheduled GU
 The ``cone`` frame narrows the range to psi_hor = bearing + (pi / 4) a_3: even a
 saturated heading then approaches the target (at 45 degrees); turning further, around
 an obstacle, is left to the substituting shield (it turns by up to 180 degrees).
+The ``narrow`` frame (+-15 degrees) bounds the detour of a saturated heading at
+1 / cos(15 deg) - 1 = 3.5 % of the distance flown, where the cone's is 41 %.
+
 Measured: in the ``target`` frame the map-state actor's a_3 drifted to -0.9 (flying
 away from the target) within 40 episodes, twice (see the README).
 """
@@ -23,7 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-FRAME_WIDTH_RAD = {"target": math.pi, "cone": math.pi / 4}
+FRAME_WIDTH_RAD = {"target": math.pi, "cone": math.pi / 4, "narrow": math.pi / 12}
 """Heading frames relative to the target: the turn |psi_hor - bearing| at a_3 = +-1."""
 
 
