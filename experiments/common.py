@@ -188,14 +188,14 @@ def grid_points(
 
     With ``anchor`` (the paper's default scenario, e.g. 10 Mbit or 10 GUs) in
     ``values``, the pick nearest to it is replaced by it (an interior one from 3 points
-    up; with 2 points the nearer end): the default scenario is then in every sweep and
-    flown once for all of them.
+    up; with 2 points the nearer end; with 1 point it is the point): the default
+    scenario is then in every sweep and flown once for all of them.
     """
     values = list(values)
     if points is None or points >= len(values):
         return values
-    if points == 1:
-        return [values[len(values) // 2]]
+    if points == 1:  # the default scenario when the grid holds it, else the middle
+        return [anchor] if anchor in values else [values[len(values) // 2]]
     picks = sorted(set(np.round(np.linspace(0, len(values) - 1, points)).astype(int)))
     if anchor in values and values.index(anchor) not in picks:
         inner = picks[1:-1] if points >= 3 else picks

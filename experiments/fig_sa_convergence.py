@@ -117,16 +117,17 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
     fig, (ax, gx) = plt.subplots(1, 2, figsize=(11, 4.2))
     for m, c in results["curves"].items():
         x = np.arange(1, len(c["mean_m"]) + 1)
-        for axis, y, band in (
-            (ax, c["mean_m"], c["ci95_m"]),
-            (gx, c["gap_pct"], c["gap_ci95_pct"]),
+        for axis, y, band, floor in (
+            (ax, c["mean_m"], c["ci95_m"], -np.inf),
+            (gx, c["gap_pct"], c["gap_ci95_pct"], 0.0),  # no tour beats its optimum
         ):
             axis.plot(x, y, color=COLORS[m], label=LABELS[m], lw=1.6)
-            axis.fill_between(x, y - band, y + band, color=COLORS[m], alpha=0.2, lw=0)
+            low = np.maximum(y - band, floor)
+            axis.fill_between(x, low, y + band, color=COLORS[m], alpha=0.2, lw=0)
     ax.axhline(results["optimum_mean_m"], color="k", ls="--", lw=1.2, label="optimum (Held-Karp)")
     gx.axhline(0.0, color="k", ls="--", lw=1.2, label="optimum")
     gx.set_yscale("symlog", linthresh=1.0)
-    gx.set_ylim(bottom=-0.2)
+    gx.set_ylim(bottom=0.0)
     ax.set(xlabel="iteration", ylabel="path length [m]")
     gx.set(xlabel="iteration", ylabel="gap to the optimum [%]")
     ax.legend(fontsize=8)

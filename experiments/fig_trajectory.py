@@ -1,8 +1,9 @@
 """Paper Fig. "UAV trajectory": 2-D and 3-D views of a ``dt-td3`` mission.
 
 10 GUs and 8 buildings (the default scenario), the UAV starting in the lower-left
-corner. ``budget.showcase`` flies the held-out scenarios 0, 1, ... (at most ``TRIES``)
-with :func:`skytwin.evaluate.fly` and the first completed mission is drawn (the paper
+corner. ``budget.showcase`` flies the held-out scenarios 0, 1, ... (at most ``TRIES``
+and at most ``budget.scenarios``) with :func:`skytwin.evaluate.fly` and the first
+completed mission is drawn (the paper
 shows one successful mission; the CSV says which scenario and how many were tried; if
 none completes, the one with the most GUs served is drawn and the title says so).
 The pictures are :mod:`skytwin.plot`'s: buildings with their heights, GUs numbered by
@@ -33,7 +34,7 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     budget = budget or Budget()
     env, policy, cfg = showcase_flyer(cfg or Config(), budget)
     best = None
-    for tried in range(1, TRIES + 1):
+    for tried in range(1, min(TRIES, budget.scenarios) + 1):
         seed = HELDOUT_SEED_BASE + tried - 1
         metrics = fly(env, policy, scene_from_seed(cfg, seed), seed=seed)
         if best is None or metrics["gus_served"] > best["metrics"]["gus_served"]:
@@ -102,7 +103,8 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
         if m["completed"]
         else (
             f"NOT completed, {m['gus_served']}/{len(results['record'].served)} GUs served "
-            f"(none of {results['tried']} scenarios completed)"
+            f"(none of {results['tried']} held-out scenario"
+            f"{'s' if results['tried'] != 1 else ''} completed)"
         )
     )
     title = f"{results['method']}, held-out scenario {results['scenario']}: {outcome}"

@@ -1,14 +1,16 @@
 """The ``skytwin`` command line. Each command is a thin wrapper over a library call.
 
-Bad input (an unknown method, an impossible scenario, a missing policy file) exits
-with code 2 and a one-line message naming the value and what is allowed.
+Bad input (an unknown method, an impossible scenario, a missing policy file, an output
+path that cannot be written, a bad config or override) exits with code 2 and a one-line
+message naming the value and what is allowed, before any work. Every command that
+builds a scenario takes ``--config FILE.toml`` and repeatable ``--set section.field=value``.
 """
 
 from __future__ import annotations
 
 import typer
 
-from skytwin.methods import help_text
+from skytwin.methods import DEFAULT_MISSION_METHOD, help_text
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__.splitlines()[0])
 
@@ -69,6 +71,43 @@ def schedule(
 
 
 _LEARNED_HELP = "learned method (skytwin.methods): " + help_text(("learned",))
+_CONFIG_HELP = "TOML config file (default: the paper's values)"
+_SET_HELP = "override one config value, section.field=value (repeatable)"
+_SET_OPTION = typer.Option(None, "--set", help=_SET_HELP)
+_SHIELD_HELP = "fly with this shield mode instead of the method's: twin, snapshot, strict"
+
+
+def _config(path: str | None, sets: list[str] | None):
+    """The scenario config of ``--config`` and ``--set``, or a clear error (exit 2)."""
+    from skytwin.config import ConfigError, load_config, parse_overrides
+
+    try:
+        return load_config(path, parse_overrides(sets))
+    except ConfigError as err:
+        fail(str(err))
+
+
+def _out_dir(path: str | None, option: str = "--out"):
+    """Create output folder ``path`` now (None: nothing to check), or exit 2."""
+    from skytwin.outputs import OutputPathError, prepare_dir
+
+    if path is None:
+        return None
+    try:
+        return prepare_dir(path, option)
+    except OutputPathError as err:
+        fail(str(err))
+
+
+def _with_shield(m, shield: str | None):
+    from skytwin.methods import MethodError, with_shield
+
+    try:
+        return with_shield(m, shield)
+    except MethodError as err:
+        fail(str(err))
+
+
 _METHOD_HELP = "method (skytwin.methods): " + help_text()
 
 
@@ -99,6 +138,9 @@ def train(
     seed: int = typer.Option(0, help="training seed (agent, env rng, scenes)"),
     out: str = typer.Option(None, help="run folder (default runs/<method>)"),
     resume: bool = typer.Option(False, help="continue the run in --out from its checkpoint"),
+    allow_changes: bool = typer.Option(
+        False, help="with --resume: accept another --seed or config (recorded)"
+    ),
     train_freq: int = typer.Option(1, min=1, help="env steps per gradient update"),
     buffer_size: int = typer.Option(None, min=1, help="replay capacity (default 300 000)"),
     learning_starts: int = typer.Option(None, min=0, help="random steps first (default 5000)"),
@@ -107,11 +149,12 @@ def train(
     eval_every: int = typer.Option(20, min=1, help="episodes between evaluations"),
     checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
     threads: int = typer.Option(1, min=1, help="torch threads"),
-    config: str = typer.Option(None, help="TOML config file (default: the paper's values)"),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
 ) -> None:
     """Train a learned method on freshly generated cities; writes policy.pt and policy.json."""
-    from skytwin.config import ConfigError, load_config
-    from skytwin.training import RunSpec, TrainingError, train_method
+    from skytwin.config import ConfigError
+    from skytwin.training import RunSpec, TrainingError, TrainingInterruptedError, train_method
 
     m = _method_or_fail(method)
     if not m.learned:
@@ -129,9 +172,14 @@ def train(
         checkpoint_every=checkpoint_every,
         threads=threads,
     )
+    cfg = _config(config, sets)
     try:
-        cfg = load_config(config)
-        record = train_method(m, spec, out or f"runs/{m.name}", resume=resume, cfg=cfg)
+        record = train_method(
+            m, spec, out or f"runs/{m.name}", resume=resume, cfg=cfg, allow_changes=allow_changes
+        )
+    except TrainingInterruptedError as err:
+        typer.secho(str(err), fg=typer.colors.YELLOW, err=True)
+        raise typer.Exit(code=130) from None
     except (TrainingError, ConfigError, ValueError, OSError) as err:
         fail(str(err))
     typer.echo(
@@ -171,22 +219,28 @@ def evaluate(
     json_path: str = typer.Option(None, "--json", help="write the full result here"),
     per_scenario: bool = typer.Option(False, help="print one line per scenario"),
     lower_bound: bool = typer.Option(None, help="add the mission-time lower bound (planners: on)"),
+    shield: str = typer.Option(None, help=_SHIELD_HELP),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
 ) -> None:
     """Fly deterministic missions on held-out cities; per-scenario and aggregate metrics."""
     import json
-    from pathlib import Path
 
     from skytwin.config import ConfigError
     from skytwin.evaluate import evaluate as run_evaluation
     from skytwin.evaluate import parse_seeds, scenario_config
     from skytwin.methods import MethodError
+    from skytwin.outputs import OutputPathError, prepare_file, write_text
     from skytwin.world.city import SceneGenerationError
 
     _one_torch_thread()
-    m = _method_or_fail(method)
+    m = _with_shield(_method_or_fail(method), shield)
+    base = _config(config, sets)
     try:
+        if json_path:
+            prepare_file(json_path)
         indices = parse_seeds(seeds)
-        cfg = scenario_config(None, users, buildings, obstacle_ratio, data_mbit)
+        cfg = scenario_config(base, users, buildings, obstacle_ratio, data_mbit)
         result = run_evaluation(m, cfg, indices, policy, workers, lower_bound)
     except (MethodError, SceneGenerationError, ConfigError, ValueError) as err:
         fail(str(err))
@@ -195,28 +249,36 @@ def evaluate(
             typer.echo(json.dumps(row))
     _print_eval(result)
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        try:
+            write_text(json_path, json.dumps(result, indent=2) + "\n")
+        except OutputPathError as err:
+            fail(str(err))
 
 
 @app.command()
 def mission(
-    method: str = typer.Option("dt-td3", help=_METHOD_HELP),
+    method: str = typer.Option(DEFAULT_MISSION_METHOD, help=_METHOD_HELP),
     seed: int = typer.Option(0, help="city index (city seed 2 * 10**6 + seed)"),
     out: str = typer.Option("results/mission", help="output folder"),
     animate: bool = typer.Option(False, help="also write mission.gif"),
     policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
+    shield: str = typer.Option(None, help=_SHIELD_HELP),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
 ) -> None:
     """Fly one DT-assisted mission in a fresh city; pictures and metrics.json in --out."""
     from skytwin.methods import MethodError
     from skytwin.mission import run_mission
+    from skytwin.outputs import OutputPathError
     from skytwin.world.city import SceneGenerationError
 
     _one_torch_thread()
-    m = _method_or_fail(method)
+    m = _with_shield(_method_or_fail(method), shield)
+    cfg = _config(config, sets)
+    _out_dir(out)
     try:
-        result = run_mission(m, seed, out, animate, policy)
-    except (MethodError, SceneGenerationError, ValueError) as err:
+        result = run_mission(m, seed, out, animate, policy, cfg=cfg)
+    except (MethodError, SceneGenerationError, OutputPathError, ValueError) as err:
         fail(str(err))
     typer.echo(result["summary"])
     typer.echo(f"wrote {', '.join(result['files'])} in {out}")
@@ -288,15 +350,19 @@ def figure(
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
     showcase: str = typer.Option("dt-td3", help="method the state and trajectory figures fly"),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
+    cfg = _config(config, sets)
+    _out_dir(out)
     registry = _experiments()
     try:
         key = registry.canonical(name)
     except KeyError as err:
         fail(str(err.args[0]))
     budget = _budget(scenarios, points, backend, workers, address, models, logs, methods, showcase)
-    made = _guard(registry.make_figure, key, out=out, budget=budget)
+    made = _guard(registry.make_figure, key, cfg, out=out, budget=budget)
     typer.echo(f"{key}: wrote {made['png']} and its CSV in {made['seconds']:.0f} s")
 
 
@@ -325,10 +391,14 @@ def reproduce(
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
 ) -> None:
     """Rebuild every figure of the paper (from the shipped models, or --retrain)."""
     import time
 
+    cfg = _config(config, sets)
+    _out_dir(out)
     registry = _experiments()
     names = [n.strip() for n in only.split(",")] if only else list(registry.FIGURES)
     try:
@@ -345,6 +415,7 @@ def reproduce(
         retrain=retrain,
         steps=steps,
         echo=typer.echo,
+        cfg=cfg,
         minutes=minutes,
     )
     typer.echo(f"reproduce: {len(made)} figures in {time.perf_counter() - start:.0f} s")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -398,13 +398,50 @@ def from_dict(data: Mapping[str, Any]) -> Config:
 def load_config(
     path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
 ) -> Config:
-    """Load a TOML file (or defaults when path is None), then apply dotted overrides."""
+    """Load a TOML file (or defaults when path is None), then apply dotted overrides.
+
+    Raises:
+        ConfigError: the file is missing, unreadable or not TOML, or a value is invalid.
+    """
     cfg = Config()
     if path is not None:
         try:
             import tomllib
         except ModuleNotFoundError:  # Python 3.10
             import tomli as tomllib  # type: ignore[no-redef]
-        text = Path(path).read_text(encoding="utf-8")
-        cfg = from_dict(tomllib.loads(text))
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+            data = tomllib.loads(text)
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"config file {str(path)!r}: cannot read it ({err})") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {err}") from err
+        cfg = from_dict(data)
     return cfg.override(overrides) if overrides else cfg
+
+
+def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
+    """``["uav.v_max_mps=30", "uav.boundary=clamp"]`` -> dotted overrides.
+
+    A value is read as a TOML value (``30``, ``0.5``, ``true``, ``[10, 10, 20]``,
+    ``"text"``); anything else is kept as a string. The keys and values are validated
+    when the overrides are applied (:meth:`Config.override`).
+
+    Raises:
+        ConfigError: an item without ``=`` or with an empty key.
+    """
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {item!r}: expected section.field=value")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()
+        out[key.strip()] = value
+    return out

@@ -121,12 +121,17 @@ class _Flyer:
 _WORKER: _Flyer | None = None
 
 
-def _init_worker(name: str, cfg_tree: dict, policy_path: str | None, bound: bool) -> None:
+def _init_worker(
+    name: str, shield: str, cfg_tree: dict, policy_path: str | None, bound: bool
+) -> None:
     global _WORKER
     import torch
 
+    from skytwin.methods import with_shield
+
     torch.set_num_threads(1)
-    _WORKER = _Flyer(get_method(name), from_dict(cfg_tree), policy_path, bound)
+    method = with_shield(get_method(name), shield)
+    _WORKER = _Flyer(method, from_dict(cfg_tree), policy_path, bound)
 
 
 def _run_worker(index: int) -> dict:
@@ -198,7 +203,8 @@ def evaluate(
             (``skytwin.planning``); None: for planners only (it costs about a second).
 
     Returns:
-        ``{"method", "policy", "config", "aggregate", "scenarios"}``, scenarios in order.
+        ``{"method", "shield", "policy", "config", "aggregate", "scenarios"}``, scenarios
+        in order (``shield``: the mode flown, the method's own unless replaced).
 
     Raises:
         MethodError, SceneGenerationError: unknown method, missing policy, impossible city.
@@ -215,6 +221,7 @@ def evaluate(
     rows = _fly_all(method, cfg, indices, path, workers, bound)
     return {
         "method": method.name,
+        "shield": method.shield,
         "policy": path,
         "config": to_dict(cfg),
         "aggregate": aggregate(rows),
@@ -231,6 +238,6 @@ def _fly_all(method: Method, cfg: Config, indices: list, path, workers, bound: b
         workers,
         mp_context=get_context("spawn"),
         initializer=_init_worker,
-        initargs=(method.name, to_dict(cfg), path, bound),
+        initargs=(method.name, method.shield, to_dict(cfg), path, bound),
     ) as pool:
         return list(pool.map(_run_worker, indices))

@@ -38,6 +38,7 @@ paper method, so the paper's comparisons can be made on policies that learned to
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from dataclasses import dataclass
@@ -47,6 +48,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from skytwin.config import Config
+from skytwin.twin.shield import SHIELD_MODES
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -239,6 +241,10 @@ METHODS: dict[str, Method] = {
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
+DEFAULT_MISSION_METHOD = "dt-td3-ego-safe"
+"""What ``skytwin mission`` flies by default: the best shipped DT-assisted method on the
+held-out cities (the paper's own ``dt-td3`` completes none; see the README)."""
+
 SCRIPTED = tuple(name for name, m in METHODS.items() if m.kind == "scripted")
 
 
@@ -253,6 +259,21 @@ def yardstick(method: Method) -> Method | None:
         if m.kind == "scripted" and all(getattr(m, a) == getattr(method, a) for a in axes):
             return m
     return None
+
+
+def with_shield(method: Method, shield: str | None) -> Method:
+    """``method`` flown with shield mode ``shield`` (None: its own), for a study.
+
+    Raises:
+        MethodError: an unknown mode, or a planner (it plans on its own map).
+    """
+    if shield is None or shield == method.shield:
+        return method
+    if shield not in SHIELD_MODES:
+        raise MethodError(f"--shield {shield!r}; allowed: {', '.join(SHIELD_MODES)}")
+    if method.kind == "planner":
+        raise MethodError(f"--shield applies to learned and scripted methods, not {method.name!r}")
+    return dataclasses.replace(method, shield=shield)
 
 
 def help_text(kinds: tuple[str, ...] = ("learned", "scripted", "planner")) -> str:

@@ -22,27 +22,38 @@ from typing import Any
 
 import numpy as np
 
-from skytwin.config import Config
+from skytwin.config import Config, to_dict
 from skytwin.evaluate import fly
-from skytwin.methods import Method, get_method, load_policy, make_env
+from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method, load_policy, make_env
+from skytwin.outputs import prepare_dir, write_text
 from skytwin.world.city import scene_from_seed
 
 MISSION_SEED_BASE = 2 * 10**6
 
 
 class _Recorder:
-    """Keeps the twin mask after every slot (for the GIF)."""
+    """Keeps the twin mask (for the GIF) and the served GUs after every slot."""
 
     def __init__(self, keep_frames: bool) -> None:
         self.keep_frames = keep_frames
         self.frames: list[np.ndarray] = []
+        self.served_slot: np.ndarray | None = None
+        self.frame = 0
 
     def __call__(self, env: Any) -> None:
+        sim = env.unwrapped.sim
+        served = np.asarray(sim.served, dtype=bool)
+        if self.served_slot is None:
+            self.served_slot = np.full(len(served), -1)
+        self.served_slot[served & (self.served_slot < 0)] = self.frame
+        self.frame += 1
         if self.keep_frames:
-            self.frames.append(np.array(env.unwrapped.sim.known, dtype=bool))
+            self.frames.append(np.array(sim.known, dtype=bool))
 
 
-def mission_record(env: Any, metrics: dict, frames: list | None = None) -> Any:
+def mission_record(
+    env: Any, metrics: dict, frames: list | None = None, served_slot: np.ndarray | None = None
+) -> Any:
     """A :class:`skytwin.plot.MissionRecord` of the env's finished episode."""
     from skytwin.plot import MissionRecord
 
@@ -61,6 +72,7 @@ def mission_record(env: Any, metrics: dict, frames: list | None = None) -> Any:
         size_m=(area.size_x_m, area.size_y_m, area.height_m),
         completed_slot=int(metrics["slots"]) if metrics.get("completed") else -1,
         known_frames=np.stack(frames) if frames else None,
+        served_slot=served_slot,
     )
 
 
@@ -92,7 +104,7 @@ def _draw(rec: Any, out: Path, title: str, animate: bool) -> list[str]:
 
 
 def run_mission(
-    method: str | Method = "dt-td3",
+    method: str | Method = DEFAULT_MISSION_METHOD,
     seed: int = 0,
     out: str | Path = "results/mission",
     animate: bool = False,
@@ -102,9 +114,9 @@ def run_mission(
     """Fly one deterministic mission and write its pictures and ``metrics.json``.
 
     Args:
-        method: method name or registry entry (default the paper's ``dt-td3``).
+        method: method name or registry entry (default ``DEFAULT_MISSION_METHOD``).
         seed: city index; the city is ``scene_from_seed(cfg, 2 * 10**6 + seed)``.
-        out: output folder (created).
+        out: output folder (created before the flight; an existing file is an error).
         animate: also write ``mission.gif``.
         policy_path: policy file (default ``models/<method>.pt``).
         cfg: scenario config (default the paper's).
@@ -114,22 +126,24 @@ def run_mission(
 
     Raises:
         MethodError, SceneGenerationError: unknown method, missing policy, impossible city.
+        OutputPathError: ``out`` cannot be a folder.
     """
     method = get_method(method) if isinstance(method, str) else method
     cfg = cfg or Config()
+    out = prepare_dir(out)
     scene = scene_from_seed(cfg, MISSION_SEED_BASE + seed)
     policy = load_policy(method, cfg, policy_path)
     env = make_env(method, cfg)
     recorder = _Recorder(animate)
     metrics = fly(env, policy, scene, seed=MISSION_SEED_BASE + seed, on_step=recorder)
-    rec = mission_record(env, metrics, recorder.frames)
-    out = Path(out)
+    rec = mission_record(env, metrics, recorder.frames, recorder.served_slot)
     title = f"{method.name}, city {seed}: " + (
         "completed" if metrics["completed"] else "not completed"
     )
     files = _draw(rec, out, title, animate)
     result = _result(method, seed, rec, metrics, files + ["metrics.json"], policy_path)
-    (out / "metrics.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    result["config"] = to_dict(method.config(cfg))
+    write_text(out / "metrics.json", json.dumps(result, indent=2) + "\n", option="--out")
     return result
 
 

@@ -34,6 +34,9 @@ class MissionRecord:
         size_m: (x, y, z) extent of the area [m].
         completed_slot: slot at which the mission completed, or -1.
         known_frames: optional (F, m, n) bool twin masks over time, for the GIF.
+        served_slot: optional (K,) frame index (0 = after reset, i = after slot i) at
+            which each GU was served, -1 if never; the GIF draws the served state of
+            each frame from it.
     """
 
     box_min_m: np.ndarray
@@ -48,44 +51,76 @@ class MissionRecord:
     size_m: tuple[float, float, float]
     completed_slot: int = -1
     known_frames: np.ndarray | None = None
+    served_slot: np.ndarray | None = None
+
+    def served_at(self, frame: int) -> np.ndarray:
+        """(K,) bool: the GUs served by ``frame`` (the final state without ``served_slot``)."""
+        if self.served_slot is None:
+            return np.asarray(self.served, dtype=bool)
+        slot = np.asarray(self.served_slot)
+        return (slot >= 0) & (slot <= frame)
+
+
+SERVED_COLOR, WAITING_COLOR = "red", "black"
+LABEL_BOX = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
 
 
 def _draw_city_2d(ax, rec: MissionRecord) -> None:
     for lo, hi in zip(rec.box_min_m, rec.box_max_m, strict=True):
         ax.add_patch(Rectangle(lo[:2], *(hi[:2] - lo[:2]), color="0.55", alpha=0.6, lw=0, zorder=1))
         ax.text(*((lo[:2] + hi[:2]) / 2), f"{hi[2]:.0f}", ha="center", va="center", fontsize=6)
+    ax.add_patch(
+        Rectangle((0, 0), 0, 0, color="0.55", alpha=0.6, lw=0, label="building (height m)")
+    )
 
 
-def _draw_users_2d(ax, rec: MissionRecord) -> None:
+def _draw_users_2d(ax, rec: MissionRecord, served: np.ndarray) -> list:
+    """GU markers (red once served) numbered by the schedule; returns the artists."""
     rank = {int(k): i + 1 for i, k in enumerate(rec.schedule)}
+    artists = []
     for k, (x, y, _) in enumerate(rec.users_m):
-        color = "red" if rec.served[k] else "black"
-        ax.plot(x, y, marker="^", color=color, ms=7, zorder=3, ls="none")
+        color = SERVED_COLOR if served[k] else WAITING_COLOR
+        artists += ax.plot(x, y, marker="^", color=color, ms=7, zorder=5, ls="none")
         ax.annotate(
             str(rank[k]),
             (x, y),
-            xytext=(0, 6),
+            xytext=(0, 7),
             textcoords="offset points",
             ha="center",
             fontsize=8,
-            zorder=4,
+            zorder=6,
+            bbox=LABEL_BOX,
         )
+    for color, label in ((SERVED_COLOR, "GU served"), (WAITING_COLOR, "GU not served")):
+        ax.plot([], [], marker="^", color=color, ls="none", label=f"{label} (schedule no.)")
+    return artists
 
 
 def plot_trajectory_2d(rec: MissionRecord, path: str | Path, title: str = "") -> Path:
-    """Top view: buildings (height labels), GUs numbered by schedule, path, completion."""
-    fig, ax = plt.subplots(figsize=(6, 6))
+    """Top view: buildings, GUs by schedule number, the path coloured by altitude.
+
+    Building heights are written on them; the colour bar reads the UAV's altitude;
+    start, completion, served and waiting GUs and buildings are in the legend.
+    """
+    from matplotlib.collections import LineCollection
+
+    fig, ax = plt.subplots(figsize=(6.8, 6))
     _draw_city_2d(ax, rec)
-    _draw_users_2d(ax, rec)
+    _draw_users_2d(ax, rec, rec.served_at(len(rec.trail_m)))
     trail = np.asarray(rec.trail_m)
-    ax.plot(trail[:, 0], trail[:, 1], color="tab:blue", lw=1.5, zorder=2, label="UAV path")
-    ax.plot(*trail[0, :2], "s", color="tab:blue", ms=6, label="start")
+    segments = np.stack([trail[:-1, :2], trail[1:, :2]], axis=1)
+    lines = LineCollection(segments, cmap="plasma", lw=2, zorder=3, label="UAV path")
+    lines.set_array((trail[:-1, 2] + trail[1:, 2]) / 2)
+    lines.set_clim(0, rec.size_m[2])
+    ax.add_collection(lines)
+    fig.colorbar(lines, ax=ax, shrink=0.8, label="UAV altitude [m]")
+    ax.plot(*trail[0, :2], "s", color="tab:blue", ms=6, zorder=4, label="start")
     if rec.completed_slot >= 0:
-        ax.plot(*trail[-1, :2], "o", mfc="none", mec="green", ms=14, mew=2, label="completion")
+        ax.plot(*trail[-1, :2], "*", color="green", ms=12, zorder=4, label="completion")
     ax.set(xlim=(0, rec.size_m[0]), ylim=(0, rec.size_m[1]), xlabel="x [m]", ylabel="y [m]")
     ax.set_aspect("equal")
     ax.set_title(title or "UAV trajectory (2-D)")
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=7)
     return _save(fig, path)
 
 
@@ -119,11 +154,16 @@ def plot_trajectory_3d(rec: MissionRecord, path: str | Path, title: str = "") ->
             Poly3DCollection(_box_faces(lo, hi), facecolor="0.6", edgecolor="0.3", alpha=0.25)
         )
     users = np.asarray(rec.users_m)
-    ax.scatter(users[:, 0], users[:, 1], users[:, 2], marker="^", c="red", s=30)
+    served = rec.served_at(len(rec.trail_m))
+    for mask, color, label in ((served, SERVED_COLOR, "GU served"),
+                               (~served, WAITING_COLOR, "GU not served")):  # fmt: skip
+        if mask.any():
+            ax.scatter(*users[mask].T, marker="^", c=color, s=30, label=label)
     trail = np.asarray(rec.trail_m)
-    ax.plot(trail[:, 0], trail[:, 1], trail[:, 2], color="tab:blue", lw=1.5)
+    ax.plot(trail[:, 0], trail[:, 1], trail[:, 2], color="tab:blue", lw=1.5, label="UAV path")
     if rec.completed_slot >= 0:
-        ax.scatter(*trail[-1], s=80, facecolors="none", edgecolors="green", linewidths=2)
+        ax.scatter(*trail[-1], s=120, marker="*", c="green", label="completion")
+    ax.legend(loc="upper left", fontsize=7)
     ax.set(xlim=(0, rec.size_m[0]), ylim=(0, rec.size_m[1]), zlim=(0, rec.size_m[2]))
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax.set_title(title or "UAV trajectory (3-D)")
@@ -139,7 +179,7 @@ def _height_image(ax, heights: np.ndarray, size_m, title: str, vmax: float):
 
 def plot_twin_map(rec: MissionRecord, path: str | Path) -> Path:
     """Side by side: true heights, what the twin learned, and the unexplored cells."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.6), sharey=True, layout="constrained")
     vmax = rec.size_m[2]
     _height_image(axes[0], rec.true_height_m, rec.size_m, "true city (height, m)", vmax)
     learned = np.where(rec.known, rec.known_height_m, np.nan)
@@ -152,7 +192,8 @@ def plot_twin_map(rec: MissionRecord, path: str | Path) -> Path:
     trail = np.asarray(rec.trail_m)
     for ax in axes:
         ax.plot(trail[:, 0], trail[:, 1], color="white", lw=0.8)
-        ax.set(xlabel="x [m]", ylabel="y [m]")
+        ax.set(xlabel="x [m]")
+    axes[0].set(ylabel="y [m]")
     fig.colorbar(im, ax=axes, shrink=0.8, label="height [m]")
     return _save(fig, path)
 
@@ -169,16 +210,22 @@ def animate_mission(rec: MissionRecord, path: str | Path, every: int = 2, fps: i
     if rec.known_frames is None:
         raise ValueError("animate_mission needs a MissionRecord with known_frames")
     frames = list(range(0, len(rec.known_frames), every)) + [len(rec.known_frames) - 1]
-    fig, ax = plt.subplots(figsize=(5, 5))
+    fig, ax = plt.subplots(figsize=(5.6, 5.2), layout="constrained")
     truth = rec.true_height_m
     image = _height_image(ax, np.full_like(truth, np.nan), rec.size_m, "", rec.size_m[2])
-    (line,) = ax.plot([], [], color="white", lw=1)
-    _draw_users_2d(ax, rec)
+    ax.set_facecolor("0.85")  # unknown cells: light grey, so the GU labels stay readable
+    ax.set(xlabel="x [m]", ylabel="y [m]")
+    fig.colorbar(image, ax=ax, shrink=0.8, label="twin height [m]")
+    (line,) = ax.plot([], [], color="tab:blue", lw=1.2)
+    markers = _draw_users_2d(ax, rec, rec.served_at(0))
+    ax.legend(loc="upper right", fontsize=6, framealpha=0.9)
 
     def update(i: int):
         image.set_data(np.where(rec.known_frames[i], truth, np.nan).T)
         line.set_data(rec.trail_m[: i + 1, 0], rec.trail_m[: i + 1, 1])
-        ax.set_title(f"slot {i}: twin map filling in", fontsize=9)
+        for marker, served in zip(markers, rec.served_at(i), strict=True):
+            marker.set_color(SERVED_COLOR if served else WAITING_COLOR)
+        ax.set_title(f"slot {i}: {int(rec.served_at(i).sum())} GUs served", fontsize=9)
         return image, line
 
     anim = FuncAnimation(fig, update, frames=frames, blit=False)

@@ -50,6 +50,10 @@ class TrainingError(RuntimeError):
     """A run cannot start, resume or go on (bad checkpoint, non-finite loss, ...)."""
 
 
+class TrainingInterruptedError(TrainingError):
+    """The run was stopped (Ctrl-C); the message says where its checkpoint is."""
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """How long and how to train (every field is recorded in ``policy.json``)."""
@@ -109,11 +113,14 @@ class _Run:
         self.env.reset(seed=spec.seed)  # seeds the env's scene stream once
         self.counters = _Counters()
         self.refill_until = 0
+        self.checkpointed_step = 0
+        self.resumed_changes: list[str] = []
 
     # -- checkpoints -------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """The whole run state for ``checkpoint.pt``."""
         state = {
+            "identity": run_identity(self.method, self.spec, self.cfg),
             "agent": self.agent.state_dict(),
             "counters": dataclasses.asdict(self.counters),
             "rng": self.rng.bit_generator.state,
@@ -129,6 +136,7 @@ class _Run:
         self.agent.load_state_dict(state["agent"])
         c = state["counters"]
         self.counters = _Counters(c["step"], c["episode"], c["wall_s"], tuple(c["best_score"]))
+        self.checkpointed_step = self.counters.step
         self.rng.bit_generator.state = state["rng"]
         self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
         torch.set_rng_state(state["torch_rng"])
@@ -143,6 +151,7 @@ class _Run:
 
         save_checkpoint(self.out / "checkpoint.pt", self.state())
         save_policy(self.agent, self.out / "policy_last.pt", self.meta())
+        self.checkpointed_step = self.counters.step
 
     def meta(self) -> dict[str, Any]:
         """The JSON record of how the policy was trained."""
@@ -162,7 +171,7 @@ class _Run:
             "best_validation": _best_validation(c.best_score),
             "config": to_dict(self.cfg),
             "torch_threads": self.spec.threads,
-        }
+        } | ({"resumed_with_changes": self.resumed_changes} if self.resumed_changes else {})
 
     # -- acting and learning ------------------------------------------------------------
     def action(self, obs: np.ndarray) -> np.ndarray:
@@ -225,10 +234,13 @@ class _Run:
 
 
 def training_scene(method: Method, env: Any) -> dict[str, Any] | None:
-    """Reset options for a training episode: None (the env draws a city of its config),
-    or, for a method with ``train_obstacle_ratio`` (low, high), a city whose obstacle
-    ratio is drawn uniformly from it, all from the env's own ``np_random`` stream (so a
-    resumed run draws the same cities)."""
+    """Reset options for a training episode of ``method`` on ``env`` (unwrapped).
+
+    None: the env draws a city of its config. For a method with
+    ``train_obstacle_ratio`` (low, high): a city whose obstacle ratio is drawn uniformly
+    from it, all from the env's own ``np_random`` stream (so a resumed run draws the
+    same cities).
+    """
     if method.train_obstacle_ratio is None:
         return None
     from skytwin.world.city import generate_scene
@@ -314,29 +326,87 @@ def _out_of_time(run: _Run, started: float, base_s: float) -> bool:
     return limit is not None and run.counters.wall_s >= 60.0 * limit
 
 
-def _resumed_spec(spec: RunSpec, out: Path) -> RunSpec:
-    """``spec`` with the buffer size and preset of the run being resumed."""
+def run_identity(method: Method, spec: RunSpec, cfg: Config) -> dict[str, Any]:
+    """What a resumed run must share with the run it continues: method, seed, config."""
+    return {"method": method.name, "seed": spec.seed, "config": to_dict(cfg)}
+
+
+def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(tree, dict):
+        return {prefix: tree}
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        out |= _flat(value, f"{prefix}.{key}" if prefix else str(key))
+    return out
+
+
+def identity_changes(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """The fields where two :func:`run_identity` records differ, as ``"name: a -> b"``."""
+    old, new = _flat(saved), _flat(now)
+    return [
+        f"{key}: {old.get(key)!r} -> {new.get(key)!r}"
+        for key in sorted(old.keys() | new.keys())
+        if old.get(key) != new.get(key)
+    ]
+
+
+def _resume_state(out: Path) -> dict[str, Any]:
     from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
 
     try:
-        agent = load_checkpoint(out / "checkpoint.pt", required=("agent",))["agent"]
+        return load_checkpoint(out / "checkpoint.pt", required=("agent", "counters"))
     except CheckpointError as err:
         raise TrainingError(f"cannot resume: {err}") from err
+
+
+def _saved_identity(state: dict[str, Any], out: Path) -> dict[str, Any] | None:
+    """The checkpoint's identity (older checkpoints: from ``policy_last.pt``'s record)."""
+    if "identity" in state:
+        return state["identity"]
+    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        meta = load_checkpoint(out / "policy_last.pt", required=("meta",))["meta"]
+    except CheckpointError:
+        return None
+    return {"method": meta.get("method"), "seed": meta.get("seed"), "config": meta.get("config")}
+
+
+def _check_resume(
+    saved: dict[str, Any] | None, now: dict[str, Any], out: Path, allow_changes: bool
+) -> list[str]:
+    """Refuse to resume another method's run, or (unless allowed) other settings."""
+    if saved is None:
+        return []
+    if saved["method"] != now["method"]:
+        raise TrainingError(
+            f"cannot resume: the run in {out} belongs to method {saved['method']!r}, not "
+            f"{now['method']!r}; pass --method {saved['method']} or choose another --out"
+        )
+    changes = identity_changes(saved, now)
+    if changes and not allow_changes:
+        raise TrainingError(
+            f"cannot resume: the run in {out} was started with other settings "
+            f"({'; '.join(changes)}); pass the same --seed and --config, or --allow-changes "
+            "to resume anyway (recorded in policy.json)"
+        )
+    return changes
+
+
+def _resumed_spec(spec: RunSpec, state: dict[str, Any]) -> RunSpec:
+    """``spec`` with the buffer size and preset of the run being resumed."""
+    agent = state["agent"]
     size = int(agent["cfg"]["buffer_size"])
     return dataclasses.replace(spec, buffer_size=size, preset=agent["preset"])
 
 
-def _load_for_resume(run: _Run, out: Path) -> None:
-    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
-
-    try:
-        run.restore(load_checkpoint(out / "checkpoint.pt", required=("agent", "counters")))
-    except CheckpointError as err:
-        raise TrainingError(f"cannot resume: {err}") from err
-
-
 def train_method(
-    method: Method, spec: RunSpec, out: str | Path, resume: bool = False, cfg: Config | None = None
+    method: Method,
+    spec: RunSpec,
+    out: str | Path,
+    resume: bool = False,
+    cfg: Config | None = None,
+    allow_changes: bool = False,
 ) -> dict[str, Any]:
     """Train ``method`` for ``spec.steps`` env steps (or ``spec.max_minutes``) into ``out``.
 
@@ -344,26 +414,41 @@ def train_method(
         method: a learned registry entry.
         spec: the run's size and schedule.
         out: the run folder (created).
-        resume: continue from ``out/checkpoint.pt``.
+        resume: continue from ``out/checkpoint.pt``; the run must be of ``method`` and,
+            unless ``allow_changes``, of the same seed and config.
         cfg: the world config (default: the paper's).
+        allow_changes: resume even with another seed or config (the changes are
+            recorded as ``resumed_with_changes``).
 
     Returns:
         The record written to ``out/policy.json``, with ``policy`` (its path).
 
     Raises:
-        TrainingError: a missing or corrupt checkpoint on resume, or a non-finite loss.
+        TrainingError: a missing, corrupt or mismatched checkpoint on resume, or a
+            non-finite loss; :class:`TrainingInterruptedError` on Ctrl-C (after a checkpoint).
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from skytwin.outputs import prepare_dir
+
+    out = prepare_dir(out)
+    cfg = cfg or Config()
+    changes: list[str] = []
     if resume:
-        spec = _resumed_spec(spec, out)
-    run = _Run(method, spec, out, cfg or Config())
-    if resume:
-        _load_for_resume(run, out)
+        state = _resume_state(out)
+        now = run_identity(method, spec, cfg)
+        changes = _check_resume(_saved_identity(state, out), now, out, allow_changes)
+        spec = _resumed_spec(spec, state)
     elif (out / "checkpoint.pt").exists():
         raise TrainingError(f"{out} already holds a run; pass --resume or choose another --out")
+    run = _Run(method, spec, out, cfg)
+    if resume:
+        run.restore(state)
+        run.resumed_changes = changes
     logs = _Logs(out, run.counters.episode, resume)
-    _loop(run, logs)
+    try:
+        _loop(run, logs)
+    except KeyboardInterrupt:
+        logs.close()
+        raise TrainingInterruptedError(_interrupted(run, out)) from None
     logs.close()
     run.checkpoint()
     if not (out / "policy.pt").exists():
@@ -373,24 +458,38 @@ def train_method(
     return record
 
 
+def _interrupted(run: _Run, out: Path) -> str:
+    """Checkpoint an interrupted run if it moved since the last one; say how to go on."""
+    if run.counters.step > run.checkpointed_step:
+        run.checkpoint()
+    return (
+        f"interrupted at step {run.counters.step}; checkpoint {out / 'checkpoint.pt'} "
+        f"(step {run.checkpointed_step}); go on with: skytwin train --method "
+        f"{run.method.name} --out {out} --resume"
+    )
+
+
 def _loop(run: _Run, logs: _Logs) -> None:
     from tqdm import tqdm
 
     started, base_s = time.monotonic(), run.counters.wall_s
     bar = tqdm(total=run.spec.steps, initial=run.counters.step, mininterval=30, unit="step")
-    while run.counters.step < run.spec.steps and not _out_of_time(run, started, base_s):
-        before = run.counters.step
-        row, losses = run.episode()
-        _out_of_time(run, started, base_s)
-        row["wall_s"] = round(run.counters.wall_s, 1)
-        logs.write("train.csv", row | _loss_columns(losses), run.counters.episode)
-        bar.update(run.counters.step - before)
-        if run.counters.episode % run.spec.eval_every == 0:
-            agg = run.validate()
-            logs.write("eval.csv", {"episode": run.counters.episode} | agg, run.counters.episode)
-        if run.counters.episode % run.spec.checkpoint_every == 0:
-            run.checkpoint()
-    bar.close()
+    try:
+        while run.counters.step < run.spec.steps and not _out_of_time(run, started, base_s):
+            before = run.counters.step
+            row, losses = run.episode()
+            _out_of_time(run, started, base_s)
+            row["wall_s"] = round(run.counters.wall_s, 1)
+            logs.write("train.csv", row | _loss_columns(losses), run.counters.episode)
+            bar.update(run.counters.step - before)
+            if run.counters.episode % run.spec.eval_every == 0:
+                agg, episode = run.validate(), run.counters.episode
+                logs.write("eval.csv", {"episode": episode} | agg, episode)
+            if run.counters.episode % run.spec.checkpoint_every == 0:
+                run.checkpoint()
+    finally:
+        bar.close()
+        _out_of_time(run, started, base_s)  # the wall time up to an interruption too
 
 
 def select_policy(

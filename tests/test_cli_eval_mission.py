@@ -6,7 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from skytwin.cli import app
-from skytwin.methods import MODELS_DIR
+from skytwin.methods import DEFAULT_MISSION_METHOD, MODELS_DIR
 
 RUNNER = CliRunner()
 AGG = {
@@ -48,7 +48,7 @@ def test_mission_cli_with_shipped_policy(tmp_path, method):
     assert result.exit_code == 0, result.output
     for name in ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json"):
         assert (tmp_path / name).stat().st_size > 0, name
-    flown = method or "dt-td3"
+    flown = method or DEFAULT_MISSION_METHOD
     assert json.loads((tmp_path / "metrics.json").read_text())["method"] == flown
     assert f"{flown} mission on city 0" in result.output
 

@@ -120,3 +120,45 @@ def test_train_refuses_to_overwrite_and_bad_input(tmp_path):
     assert planner.exit_code == 2 and "planner" in planner.output
     unknown = RUNNER.invoke(app, ["train", "--method", "sac"])
     assert unknown.exit_code == 2 and "unknown method 'sac'" in unknown.output
+
+
+def test_resume_with_changes_allowed_is_recorded(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    assert _train(tmp_path / "run", config, 40).exit_code == 0
+    refused = _train(tmp_path / "run", config, 60, "--resume", "--set", "uav.v_max_mps=30")
+    assert refused.exit_code == 2 and "uav.v_max_mps: 40.0 -> 30" in refused.stderr
+    allowed = _train(
+        tmp_path / "run", config, 60, "--resume", "--set", "uav.v_max_mps=30", "--allow-changes"
+    )
+    assert allowed.exit_code == 0, allowed.output
+    record = json.loads((tmp_path / "run" / "policy.json").read_text())
+    assert record["resumed_with_changes"] == ["config.uav.v_max_mps: 40.0 -> 30"]
+    assert record["config"]["uav"]["v_max_mps"] == 30 and record["steps"] == 60
+
+
+def test_an_interrupted_run_checkpoints_and_says_how_to_go_on(tmp_path, monkeypatch):
+    from skytwin import training
+
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    calls = {"n": 0}
+    episode = training._Run.episode
+
+    def stop_in_third(self):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            self.counters.step += 7  # a part of an episode flown since the last checkpoint
+            raise KeyboardInterrupt
+        return episode(self)
+
+    monkeypatch.setattr(training._Run, "episode", stop_in_third)
+    result = _train(tmp_path / "run", config, 200, "--checkpoint-every", "100")
+    assert result.exit_code == 130
+    run = tmp_path / "run"
+    assert f"checkpoint {run / 'checkpoint.pt'} (step 47)" in result.stderr
+    assert f"--out {run} --resume" in result.stderr
+    monkeypatch.setattr(training._Run, "episode", episode)
+    resumed = _train(run, config, 80, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    assert json.loads((run / "policy.json").read_text())["steps"] == 80

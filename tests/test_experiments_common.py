@@ -74,6 +74,9 @@ def test_grid_points_keeps_both_ends():
     assert grid_points((5, 10, 15, 20), 3, anchor=10) == [5, 10, 20]
     assert grid_points(values, 2, anchor=10) == [10, 25]
     assert grid_points(values, 4, anchor=10) == [5, 10, 20, 25]
+    # one point: the default scenario itself (REPORT promises it is always flown)
+    assert grid_points(values, 1, anchor=10) == [10]
+    assert grid_points(values, 1) == [15]
 
 
 def test_budget_rejects_bad_values():

@@ -74,3 +74,27 @@ def test_mission_errors(tmp_path):
     with pytest.raises(MethodError, match="no such file"):
         run_mission("dt-td3", out=tmp_path, policy_path=tmp_path / "missing.pt")
     assert not np.any([p.exists() for p in (tmp_path / f for f in FILES)])
+
+
+def test_the_pictures_draw_each_slots_served_state():
+    """served_at(frame) grows from none to the final served set; the recorder's slots
+    agree with the simulator's service log, slot by slot."""
+    from skytwin.evaluate import fly
+    from skytwin.methods import load_policy
+    from skytwin.mission import _Recorder, mission_record
+    from skytwin.world.city import scene_from_seed
+
+    method, cfg = get_method("scripted-ego-safe"), Config()
+    env, recorder = make_env(method, cfg), _Recorder(keep_frames=False)
+    served_log = []
+
+    def on_step(e):
+        recorder(e)
+        served_log.append(np.asarray(e.unwrapped.sim.served, dtype=bool).copy())
+
+    metrics = fly(env, load_policy(method, cfg), scene_from_seed(cfg, 5), seed=5, on_step=on_step)
+    rec = mission_record(env, metrics, served_slot=recorder.served_slot)
+    assert not rec.served_at(0).any() and metrics["gus_served"] > 0
+    for frame, served in enumerate(served_log):
+        assert (rec.served_at(frame) == served).all(), frame
+    assert (rec.served_at(len(rec.trail_m)) == rec.served).all()

@@ -65,7 +65,7 @@ def load_checkpoint(path: str | Path, required: Iterable[str] = ()) -> dict[str,
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a damaged file
         raise CheckpointError(
-            path, f"corrupt or not a checkpoint ({type(err).__name__}: {str(err)[:200]})"
+            path, f"corrupt, truncated or not a checkpoint ({_first_sentence(err)})"
         ) from err
     if not isinstance(state, dict):
         raise CheckpointError(path, f"holds a {type(state).__name__}, not a checkpoint dict")
@@ -73,3 +73,9 @@ def load_checkpoint(path: str | Path, required: Iterable[str] = ()) -> dict[str,
     if missing:
         raise CheckpointError(path, f"lacks {missing}; it has {sorted(state)}")
     return state
+
+
+def _first_sentence(err: Exception) -> str:
+    """The error's first sentence, whole (torch's messages run on for lines)."""
+    text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return text.split(". ")[0].rstrip(".")
