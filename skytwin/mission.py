@@ -77,7 +77,10 @@ def mission_record(
 
 
 def summary_line(method: str, seed: int, metrics: dict) -> str:
-    """One line: outcome, mission time, served GUs, averted collisions, crashes, path."""
+    """One line: outcome, time, served GUs, averted collisions, crashes, path, counts.
+
+    The counts are the substitutions (by reason) and clamps, where the env reports them.
+    """
     outcome = "completed" if metrics["completed"] else "NOT completed"
     time = metrics["mission_time_s"]
     time_text = (
@@ -87,7 +90,21 @@ def summary_line(method: str, seed: int, metrics: dict) -> str:
         f"{method} mission on city {seed}: {outcome} {time_text}; "
         f"GUs served {metrics['gus_served']}, averted collisions {metrics['averted_collisions']}, "
         f"crashes {metrics['crashes']}, path {metrics['path_length_m']:.0f} m"
+        + _counts_text(metrics)
     )
+
+
+def _counts_text(metrics: dict) -> str:
+    text = ""
+    if "substitutions" in metrics:
+        text += (
+            f", substituted moves {metrics['substitutions']} ("
+            f"{metrics.get('substitutions_boundary', 0)} at the band, "
+            f"{metrics.get('substitutions_obstacle', 0)} at obstacles)"
+        )
+    if "clamps" in metrics:
+        text += f", clamped moves {metrics['clamps']}"
+    return text
 
 
 def _draw(rec: Any, out: Path, title: str, animate: bool) -> list[str]:

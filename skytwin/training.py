@@ -537,8 +537,11 @@ def ship_run(
     run_dir: str | Path,
     models_dir: str | Path = "models",
     logs_dir: str | Path = "results/train",
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Copy a run's deployable outputs into the repository.
+
+    A shipped ``models/<name>.pt`` is replaced only with ``overwrite=True``.
 
     Writes ``models/<name>.pt`` (the run's ``policy.pt``, or the file its
     ``selection.json`` chose (:func:`select_policy`): actor weights only),
@@ -549,10 +552,18 @@ def ship_run(
 
     Returns:
         The JSON record written.
+
+    Raises:
+        TrainingError: ``models/<name>.pt`` exists (without ``overwrite``), or the
+            run's selection names an unknown file.
     """
     import shutil
 
     run_dir, models_dir, logs_dir = Path(run_dir), Path(models_dir), Path(logs_dir)
+    if (models_dir / f"{name}.pt").exists() and not overwrite:
+        raise TrainingError(
+            f"{models_dir / f'{name}.pt'} is already shipped; pass overwrite=True to replace it"
+        )
     models_dir.mkdir(parents=True, exist_ok=True)
     logs_dir.mkdir(parents=True, exist_ok=True)
     selection = None

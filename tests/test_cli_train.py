@@ -4,6 +4,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from skytwin.cli import app
@@ -102,6 +103,11 @@ def test_train_then_resume(tmp_path):
     assert shipped["steps"] == 120 and shipped["finished"] is True
     assert shipped["selection"] == {"chosen": "policy_last.pt"}
     assert json.loads((models / "my-method.json").read_text()) == shipped
+    from skytwin.training import TrainingError
+
+    with pytest.raises(TrainingError, match="already shipped"):  # a shipped model stays
+        ship_run("my-method", out, models, tmp_path / "logs")
+    ship_run("my-method", out, models, tmp_path / "logs", overwrite=True)
 
 
 def test_train_refuses_to_overwrite_and_bad_input(tmp_path):

@@ -63,14 +63,19 @@ def test_local_pool_and_serial_sweeps_agree(tmp_path, policies):
     assert _untimed(serial) == _untimed(pool)
 
 
-def test_ray_backend_flies_the_same_sweep_on_a_local_two_cpu_instance(tmp_path, policies):
-    pytest.importorskip("ray", reason="ray is the optional extra skytwin[ray]")
+def test_ray_backend_writes_the_same_csv_on_a_local_two_cpu_instance(tmp_path, policies):
+    """The distributed path, run for real (ray is in the test extra): a local Ray
+    instance with num_cpus=2 writes the same sweep CSV as the serial local backend."""
+    import ray
+
     budget = _budget(policies, methods=("planner-twin",), points=1, scenarios=2, chunk=1)
-    serial = make_figure("obstacles", cfg=CFG, out=tmp_path / "a", budget=budget)["results"]
+    make_figure("obstacles", cfg=CFG, out=tmp_path / "a", budget=budget)
     _FLOWN.clear()
     on_ray = with_budget(budget, backend="ray", workers=2)
-    flown = make_figure("obstacles", cfg=CFG, out=tmp_path / "b", budget=on_ray)["results"]
-    assert _untimed(flown) == _untimed(serial)
+    make_figure("obstacles", cfg=CFG, out=tmp_path / "b", budget=on_ray)
+    assert not ray.is_initialized()  # the backend started its instance and shut it down
+    local, flown = (read_csv(tmp_path / d / "fig_obstacles.csv") for d in ("a", "b"))
+    assert len(local) == 1 and _untimed(flown) == _untimed(local)
 
 
 def test_state_figure_keeps_the_slot_and_the_channels(tmp_path, policies):
