@@ -7,6 +7,12 @@ standard deviation 0), the share of vetoed slots by reason (``ceiling``, ``floor
 ``wall``: the end point left the flight box; ``obstacle``: a known building), the
 altitude the UAV ends at, and per mission the slot from which it stopped moving for
 good (a hover to the end of the episode).
+
+``python -m experiments.diagnose crashes METHOD A:B [section.field=value ...]`` explains
+every crash of ``METHOD`` on held-out cities A..B-1 (optionally with config overrides,
+e.g. ``city.obstacle_ratio=0.1``): the slot, the UAV's position and altitude, the
+commanded end point, the building hit and how many of its cells the twin knew before
+the move (the ``twin`` shield vetoes only moves into known obstacles).
 """
 
 from __future__ import annotations
@@ -83,11 +89,6 @@ def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
     }
 
 
-if __name__ == "__main__":
-    n = int(sys.argv[2]) if len(sys.argv) > 2 else 10
-    print(json.dumps(diagnose(sys.argv[1], n)))
-
-
 def critic_scan(run_dir: str, name: str, scenario: int = 3, every: int = 10) -> dict:
     """The first critic's Q over the heading a_3 in [-1, 1] along one held-out mission.
 
@@ -126,3 +127,80 @@ def critic_scan(run_dir: str, name: str, scenario: int = 3, every: int = 10) -> 
         obs, _, terminated, truncated, _ = env.step(action)
         done, t = terminated or truncated, t + 1
     return {"method": name, "updates": agent.n_updates, "a3": grid.tolist(), "slots": rows}
+
+
+def _hit_building(scene, p: np.ndarray, q: np.ndarray, clearance_m: float) -> int:
+    """The first true building whose clearance box the segment p-q meets (-1: none)."""
+    from skytwin.world.geometry import segments_hit_boxes
+
+    lo = np.asarray(scene.box_min_m) - clearance_m
+    hi = np.asarray(scene.box_max_m) + clearance_m
+    for b in range(len(lo)):
+        if np.any(segments_hit_boxes(p[None], q[None], lo[b : b + 1], hi[b : b + 1])):
+            return b
+    return -1
+
+
+def _cells_of(box_min, box_max, cfg: Config) -> tuple[slice, slice]:
+    gx, gy = cfg.area.size_x_m / cfg.area.grid_m, cfg.area.size_y_m / cfg.area.grid_n
+    i0, i1 = int(box_min[0] // gx), int(np.ceil(box_max[0] / gx))
+    j0, j1 = int(box_min[1] // gy), int(np.ceil(box_max[1] / gy))
+    return slice(i0, i1), slice(j0, j1)
+
+
+def crashes(name: str, indices: range, cfg: Config | None = None) -> dict:
+    """Every crash of ``name`` on held-out cities ``indices``, as described above."""
+    from skytwin.twin.sensing import sensing_radius_m
+
+    cfg = cfg or Config()
+    method = get_method(name)
+    env, policy = make_env(method, cfg), load_policy(method, cfg)
+    fly_cfg = method.config(cfg)
+    found = []
+    for i in indices:
+        seed = HELDOUT_SEED_BASE + i
+        scene = scene_from_seed(cfg, seed)
+        obs, _ = env.reset(seed=seed, options={"scene": scene})
+        policy.reset(env)
+        sim, done, count = env.unwrapped.sim, False, 0
+        while not done:
+            p, known = np.array(sim.position_m, dtype=float), np.array(sim.known, dtype=bool)
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, env))
+            done, out = terminated or truncated, env.unwrapped.last_outcome
+            if not out.crash:
+                continue
+            count += 1
+            if count > 1:  # the UAV stays where it was: the same crash repeats
+                continue
+            q = np.asarray(out.proposed_m, dtype=float)
+            b = _hit_building(scene, p, q, fly_cfg.uav.clearance_m)
+            cells = known[_cells_of(scene.box_min_m[b], scene.box_max_m[b], cfg)]
+            found.append({
+                "scenario": i, "slot": int(out.t), "uav_m": np.round(p, 1).tolist(),
+                "proposed_m": np.round(q, 1).tolist(), "building": b,
+                "building_height_m": round(float(scene.box_max_m[b][2]), 1),
+                "building_cells_known_before": int(cells.sum()), "building_cells": cells.size,
+                "sensing_radius_m": round(sensing_radius_m(p[2], cfg.radio.beta_sen_rad), 1),
+                "move_m": round(float(np.linalg.norm(q - p)), 1),
+            })  # fmt: skip
+        if count:
+            found[-1]["crashes_in_mission"] = count
+    return {"method": name, "cities": len(indices), "missions_with_crashes": len(found),
+            "crashes": found}  # fmt: skip
+
+
+def main(argv: list[str]) -> None:
+    """The command lines of the module docstring."""
+    if argv and argv[0] == "crashes":
+        from skytwin.config import load_config, parse_overrides
+        from skytwin.evaluate import parse_seeds
+
+        cfg = load_config(None, parse_overrides(argv[3:]))
+        print(json.dumps(crashes(argv[1], parse_seeds(argv[2]), cfg)))
+        return
+    n = int(argv[1]) if len(argv) > 1 else 10
+    print(json.dumps(diagnose(argv[0], n)))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
