@@ -17,18 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from experiments.common import FIGURES_DIR, REPO_ROOT, mean_ci, number, read_csv
+from skytwin.methods import families, paired
 
 EVALUATION_DIR = REPO_ROOT / "results" / "evaluation"
 MODELS_DIR = REPO_ROOT / "models"
 DENSE_DIR = EVALUATION_DIR / "dense"
 """The same held-out cities at obstacle ratio 0.10 (``--obstacle-ratio 0.1``)."""
-EVALUATION_ORDER = (
-    "dt-td3", "td3", "dt-ddpg", "ddpg", "scripted", "dt-td3-ego", "td3-ego",
-    "dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe", "scripted-ego-safe",
-    "dt-td3-map-safe", "scripted-map-safe",
-    "dt-td3-map-cone", "td3-map-cone", "scripted-map-cone",
-    "planner-oracle", "planner-twin",
-)  # fmt: skip
+EVALUATION_ORDER = tuple(name for family in families() for name in family)
+"""Every method, grouped by env family with its yardstick (``skytwin.methods.families``)."""
 
 SWEEPS = {"fig_datasize": "data_mbit", "fig_users": "users", "fig_obstacles": "obstacle_ratio"}
 
@@ -75,18 +71,9 @@ def convergence_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-PAIRS = (
-    ("dt-td3", "td3"),
-    ("dt-ddpg", "ddpg"),
-    ("td3", "ddpg"),
-    ("dt-td3", "dt-ddpg"),
-    ("dt-td3-ego-safe", "td3-ego-safe"),
-    ("dt-ddpg-ego-safe", "ddpg-ego-safe"),
-    ("td3-ego-safe", "ddpg-ego-safe"),
-    ("dt-td3-ego-safe", "dt-ddpg-ego-safe"),
-    ("dt-td3-map-cone", "td3-map-cone"),
-)
-"""(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG."""
+PAIRS = (*paired("shield", "twin", "snapshot"), *paired("algo", "td3", "ddpg"))
+"""(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG; every pair
+of learned methods of the registry that differs only there (``skytwin.methods.paired``)."""
 
 
 def _mean_ci(row: dict, key: str) -> tuple[float, float]:

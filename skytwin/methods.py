@@ -254,11 +254,53 @@ def yardstick(method: Method) -> Method | None:
     The scripted methods fly in ``twin`` mode; a fixed action reads no state, so the
     mode changes only what its shield knows.
     """
-    axes = ("state", "frame", "substitute", "boundary")
     for m in METHODS.values():
-        if m.kind == "scripted" and all(getattr(m, a) == getattr(method, a) for a in axes):
+        if m.kind == "scripted" and all(getattr(m, a) == getattr(method, a) for a in ENV_AXES):
             return m
     return None
+
+
+def _other_axes(method: Method, axis: str) -> tuple:
+    """The method's values on every axis but ``axis`` (its name and help text aside)."""
+    skip = {"name", "description", axis}
+    return tuple(getattr(method, f.name) for f in dataclasses.fields(Method) if f.name not in skip)
+
+
+def paired(axis: str, better: str, worse: str) -> list[tuple[str, str]]:
+    """(better, worse) learned methods that differ only on ``axis``, in registry order.
+
+    The paper's orderings are ``paired("shield", "twin", "snapshot")`` (DT beats no DT)
+    and ``paired("algo", "td3", "ddpg")`` (TD3 beats DDPG).
+    """
+    learned = [m for m in METHODS.values() if m.learned]
+    return [
+        (a.name, b.name)
+        for a in learned
+        for b in learned
+        if getattr(a, axis) == better
+        and getattr(b, axis) == worse
+        and _other_axes(a, axis) == _other_axes(b, axis)
+    ]
+
+
+ENV_AXES = ("state", "frame", "substitute", "boundary")
+"""What makes two methods fly the same env (a fixed action reads no state)."""
+
+
+def families() -> list[list[str]]:
+    """The methods grouped by env (:data:`ENV_AXES`), planners last.
+
+    Within a group the learned methods come first, then their yardstick: the row order
+    of every results table.
+    """
+    groups: dict[tuple, list[str]] = {}
+    for m in METHODS.values():
+        key = ("planner",) if m.kind == "planner" else tuple(getattr(m, a) for a in ENV_AXES)
+        groups.setdefault(key, []).append(m.name)
+    for members in groups.values():
+        members.sort(key=lambda n: METHODS[n].kind == "scripted")
+    planners = groups.pop(("planner",))
+    return [*groups.values(), planners]
 
 
 def with_shield(method: Method, shield: str | None) -> Method:

@@ -96,3 +96,27 @@ def test_the_cone_frame_never_turns_more_than_45_degrees_from_the_target():
             assert abs(turn) <= math.pi / 4 + 1e-6 and math.isclose(
                 turn, math.pi / 4 * a3, abs_tol=1e-5
             )
+
+
+def test_pairs_and_families_come_from_the_axes():
+    """The paper's orderings are pairs differing on one axis only; every method sits in
+    exactly one family, with its yardstick when it has one."""
+    import dataclasses
+
+    from skytwin.methods import METHODS, families, paired, yardstick
+
+    dt = paired("shield", "twin", "snapshot")
+    algo = paired("algo", "td3", "ddpg")
+    assert {("dt-td3", "td3"), ("dt-ddpg", "ddpg")} <= set(dt)
+    assert {("dt-td3", "dt-ddpg"), ("td3", "ddpg")} <= set(algo)
+    for (a, b), axis in [*((p, "shield") for p in dt), *((p, "algo") for p in algo)]:
+        differ = [f.name for f in dataclasses.fields(METHODS[a])
+                  if getattr(METHODS[a], f.name) != getattr(METHODS[b], f.name)]  # fmt: skip
+        assert set(differ) == {"name", "description", axis}, (a, b)
+    groups = families()
+    flat = [n for g in groups for n in g]
+    assert sorted(flat) == sorted(METHODS) and len(flat) == len(set(flat))
+    for group in groups[:-1]:
+        for name in group:
+            y = yardstick(METHODS[name])
+            assert y is None or y.name in group
