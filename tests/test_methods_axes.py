@@ -21,12 +21,15 @@ def test_each_learned_family_has_the_yardstick_of_its_env():
     assert yardstick(METHODS["ddpg-ego-safe"]).name == "scripted-ego-safe"
     assert yardstick(METHODS["dt-td3-map-safe"]).name == "scripted-map-safe"
     assert yardstick(METHODS["dt-td3-map-cone"]).name == "scripted-map-cone"
+    assert yardstick(METHODS["dt-td3-map-narrow"]).name == "scripted-map-narrow"
+    assert yardstick(METHODS["dt-td3-ego-mix"]).name == "scripted-ego-safe"  # same env
     assert yardstick(METHODS["dt-td3-ego"]) is None  # no scripted method in that env
     assert set(SCRIPTED) == {
         "scripted",
         "scripted-ego-safe",
         "scripted-map-safe",
         "scripted-map-cone",
+        "scripted-map-narrow",
     }
 
 
