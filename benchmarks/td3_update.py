@@ -30,7 +30,7 @@ from gymnasium import spaces
 
 from skytwin.agents import ReplayBuffer, TD3Agent, n_parameters
 from skytwin.config import TD3Config
-from skytwin.ego_state import ego_dim
+from skytwin.env.ego_state import ego_dim
 from skytwin.train import available_cores
 
 MAPS = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)

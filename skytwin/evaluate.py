@@ -34,9 +34,11 @@ from skytwin.config import Config, from_dict, to_dict
 from skytwin.env.lawn import METRIC_NAMES as METRIC_KEYS
 from skytwin.env.lawn import scenario_config as scenario_config  # re-export
 from skytwin.methods import Method, get_method, load_policy, make_env
+from skytwin.seeds import EVALUATION_SEED_BASE
 from skytwin.world.city import scene_from_seed
 
-HELDOUT_SEED_BASE = 10**6
+HELDOUT_SEED_BASE = EVALUATION_SEED_BASE
+"""The evaluation split of :mod:`skytwin.seeds` (the name this module always used)."""
 
 
 def parse_seeds(text: str) -> range:
@@ -83,7 +85,7 @@ def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None
         if on_step:
             on_step(env)
     metrics = {key: _plain(info.get(key)) for key in METRIC_KEYS}
-    for key in EXTRA_COUNTS:  # substitutions (skytwin.substitute), clamps (uav.boundary)
+    for key in EXTRA_COUNTS:  # substitutions (skytwin.env.substitute), clamps (uav.boundary)
         if key in info:
             metrics[key] = int(info[key])
     return metrics

@@ -28,10 +28,10 @@ recent sensing (``snapshot``). A learned method's shipped policy lies in
 
 The ``*-ego`` methods are our documented change, not the paper's: the same world,
 shield, schedule and reward, but the state is the short vector of
-:mod:`skytwin.ego_state` read by the ``mlp`` preset, and the heading is steered
+:mod:`skytwin.env.ego_state` read by the ``mlp`` preset, and the heading is steered
 relative to the target GU's bearing, because the paper's conv state trains too slowly
 on this project's 2-core CPU (see that module). The ``*-ego-safe`` methods also train
-and fly through :mod:`skytwin.substitute`, a shield that replaces a vetoed move by a
+and fly through :mod:`skytwin.env.substitute`, a shield that replaces a vetoed move by a
 safe one instead of hovering (the env's own shield still checks every move): one per
 paper method, so the paper's comparisons can be made on policies that learned to fly.
 """
@@ -97,15 +97,15 @@ class Method:
         algo: ``"td3"`` or ``"ddpg"`` for learned methods, else None.
         planner: the planner's name for ``skytwin.planning.make_planner``, else None.
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
-            vector of :mod:`skytwin.ego_state`, our change for the CPU budget).
+            vector of :mod:`skytwin.env.ego_state`, our change for the CPU budget).
         preset: the network preset it trains with by default.
-        substitute: train and fly through :class:`skytwin.substitute.SafeSubstitution`
+        substitute: train and fly through :class:`skytwin.env.substitute.SafeSubstitution`
             (a shield that replaces a vetoed move by a safe one; ours).
         frame: the heading the action commands: ``"absolute"`` (the paper's psi_hor),
             ``"target"`` (relative to the bearing of the target GU, +-pi; ours) or
             ``"cone"`` (the same, +-pi/4; ours) or ``"narrow"`` (+-pi/12; ours), see
             :mod:`skytwin.env.frame`. The ego
-            state always flies in the target frame (:class:`skytwin.ego_state.EgoWrapper`).
+            state always flies in the target frame (:class:`skytwin.env.ego_state.EgoWrapper`).
         boundary: ``uav.boundary`` the method flies with: ``"veto"`` (the paper) or
             ``"clamp"`` (moves kept inside the flight box; ours).
         action: the fixed action of a scripted method, in its frame.
@@ -343,11 +343,11 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
     cfg = method.config(cfg)
     env = gymnasium.make("skytwin/Lawn-v0", shield=method.shield, config=cfg, **kwargs)
     if method.substitute:
-        from skytwin.substitute import SafeSubstitution
+        from skytwin.env.substitute import SafeSubstitution
 
         env = SafeSubstitution(env, cfg, method.shield)
     if method.state == "ego":
-        from skytwin.ego_state import EgoWrapper
+        from skytwin.env.ego_state import EgoWrapper
 
         env = EgoWrapper(env)  # the ego state, and the target frame with it
     elif method.frame != "absolute":

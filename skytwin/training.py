@@ -37,8 +37,8 @@ import torch
 
 from skytwin.config import Config, to_dict
 from skytwin.methods import Method, save_policy
+from skytwin.seeds import VALIDATION_SEED_BASE
 
-VALIDATION_SEED_BASE = 3 * 10**6
 VALIDATION_EPISODES = 10
 SELECTION_CITIES = 30
 POLICY_FILES = ("policy.pt", "policy_last.pt")

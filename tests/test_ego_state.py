@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skytwin.config import Config
-from skytwin.ego_state import (
+from skytwin.env.ego_state import (
     HALF_WINDOW_CELLS,
     absolute_action,
     ego_dim,

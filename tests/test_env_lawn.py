@@ -6,11 +6,11 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from scripted_policies import ClimbAndGo, displacement_to_action
 
 import skytwin
 from skytwin.config import Config
 from skytwin.env.lawn import METRIC_NAMES, LawnEnv
-from skytwin.policies import ClimbAndGo, displacement_to_action
 from skytwin.world.scene import Scene
 
 CFG = Config()

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from scripted_policies import ClimbAndGo, displacement_to_action, run_episode
 
 from skytwin.config import Config
 from skytwin.env.lawn import LawnEnv
-from skytwin.policies import ClimbAndGo, displacement_to_action, run_episode
 from skytwin.world.kinematics import propose_move
 
 CFG = Config()

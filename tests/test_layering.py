@@ -51,3 +51,51 @@ def test_the_layering_test_would_catch_a_violation(tmp_path):
     bad = tmp_path / "bad.py"
     bad.write_text("import torch\nfrom gymnasium import spaces\n")
     assert {"torch", "gymnasium"} <= _imports(bad)
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PKG.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the skytwin modules it imports (at any depth: function-level too)."""
+    modules = {_module_name(p): p for p in PKG.rglob("*.py")}
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for imported in _imports(path):
+            while imported and imported not in modules:  # "from a.b import c": a.b
+                imported = imported.rpartition(".")[0]
+            if imported and imported != name:
+                targets.add(imported)
+        graph[name] = targets
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` (a list of modules, first = last), or None."""
+    done: set[str] = set()
+
+    def visit(stack: list[str]) -> list[str] | None:
+        for nxt in sorted(graph.get(stack[-1], ())):
+            if nxt in stack:
+                return stack[stack.index(nxt) :] + [nxt]
+            if nxt not in done and (found := visit([*stack, nxt])):
+                return found
+        done.add(stack[-1])
+        return None
+
+    for start in sorted(graph):
+        if start not in done and (found := visit([start])):
+            return found
+    return None
+
+
+def test_no_import_cycles_between_modules():
+    graph = _import_graph()
+    packages = {n for n in graph if (PKG.parent / n.replace(".", "/") / "__init__.py").exists()}
+    # a package's __init__ re-exporting its modules is not a cycle of ideas
+    pruned = {n: {t for t in ts if t not in packages} for n, ts in graph.items()}
+    assert _cycle(pruned) is None, _cycle(pruned)
+    assert _cycle({"a": {"b"}, "b": {"a"}}) is not None  # the check can fail

@@ -188,7 +188,7 @@ class _Scripted:
     name = "climb-and-go"
 
     def reset(self, env):
-        from skytwin.policies import ClimbAndGo
+        from scripted_policies import ClimbAndGo
 
         self.inner = ClimbAndGo()
 

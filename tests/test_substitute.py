@@ -3,8 +3,8 @@
 import numpy as np
 
 from skytwin.config import Config
+from skytwin.env.substitute import candidate_actions
 from skytwin.methods import get_method, make_env
-from skytwin.substitute import candidate_actions
 from skytwin.world.kinematics import action_to_command
 
 

@@ -115,31 +115,3 @@ def render_top_view(sim: Any, width_px: int = 512) -> np.ndarray:
     _draw_users(draw, sim, view)
     draw.text((4, 4), _status(sim), fill=(0, 0, 0))
     return np.asarray(image, dtype=np.uint8)
-
-
-def save_frame(path: str, seed: int = 0, slots: int = 25, shield: str = "twin") -> np.ndarray:
-    """Fly the scripted ``ClimbAndGo`` policy ``slots`` slots on seed ``seed``; save a PNG.
-
-    Returns:
-        The (H, W, 3) uint8 frame that was written to ``path``.
-    """
-    from skytwin.env.lawn import LawnEnv
-    from skytwin.policies import ClimbAndGo
-
-    env = LawnEnv(shield=shield, render_mode="rgb_array")
-    env.reset(seed=seed)
-    policy = ClimbAndGo()
-    for _ in range(slots):
-        _, _, terminated, truncated, _ = env.step(policy(env))
-        if terminated or truncated:
-            break
-    frame = env.render()
-    Image.fromarray(frame).save(path)
-    return frame
-
-
-if __name__ == "__main__":  # python -m skytwin.env.render OUT.png [SEED] [SLOTS]
-    import sys
-
-    args = sys.argv[1:]
-    save_frame(args[0], *(int(a) for a in args[1:3]))

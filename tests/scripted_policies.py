@@ -1,4 +1,5 @@
-"""Scripted policies for ``skytwin/Lawn-v0``: baselines, test oracles and mission demos.
+"""Scripted test policies for ``skytwin/Lawn-v0``: test oracles (moved here from the
+package: they are used only by the tests; the scripted yardsticks are ``skytwin.methods``).
 
 They read the simulator behind the env (``env.unwrapped.sim``: the UAV position, the
 GUs, the schedule, what is served); they never read the true city.

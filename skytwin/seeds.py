@@ -1,0 +1,42 @@
+"""The scenario seed splits: which cities each use flies, disjoint by construction.
+
+A scenario (city and GUs) is ``scene_from_seed(cfg, seed)`` for an integer seed; each
+use draws from its own block of 10**6 seeds, so no two uses ever share a city:
+
+==============  =======================  ==========================================
+use             seed of scenario ``i``   where
+==============  =======================  ==========================================
+``evaluation``  ``10**6 + i``            ``skytwin evaluate --seeds A:B``, the sweeps
+``mission``     ``2 * 10**6 + i``        ``skytwin mission --seed i``
+``validation``  ``3 * 10**6 + i``        training's validation and policy selection
+``training``    (none)                   the env's own ``np_random`` stream, seeded
+                                         once by the training seed, never
+                                         ``scene_from_seed``
+==============  =======================  ==========================================
+"""
+
+from __future__ import annotations
+
+SPLIT_SIZE = 10**6
+"""Scenarios per split: an index must be below this."""
+EVALUATION_SEED_BASE = SPLIT_SIZE
+MISSION_SEED_BASE = 2 * SPLIT_SIZE
+VALIDATION_SEED_BASE = 3 * SPLIT_SIZE
+SPLITS = {
+    "evaluation": EVALUATION_SEED_BASE,
+    "mission": MISSION_SEED_BASE,
+    "validation": VALIDATION_SEED_BASE,
+}
+
+
+def scenario_seed(split: str, index: int) -> int:
+    """The seed of scenario ``index`` of ``split`` (``evaluation``, ``mission``, ``validation``).
+
+    Raises:
+        ValueError: an unknown split, or an index outside [0, SPLIT_SIZE).
+    """
+    if split not in SPLITS:
+        raise ValueError(f"split {split!r}; allowed: {', '.join(SPLITS)}")
+    if not 0 <= index < SPLIT_SIZE:
+        raise ValueError(f"scenario index {index} of {split!r}; allowed 0 <= index < {SPLIT_SIZE}")
+    return SPLITS[split] + index
