@@ -285,17 +285,9 @@ def mission(
 
 
 def _experiments():
-    """The figure registry; ``experiments/`` lives beside the package, outside it."""
-    import sys
-    from pathlib import Path
+    """The figure registry (``skytwin.experiments``)."""
+    from skytwin.experiments import registry
 
-    root = str(Path(__file__).resolve().parents[1])
-    if root not in sys.path:
-        sys.path.insert(0, root)
-    try:
-        from experiments import registry
-    except ImportError as err:
-        fail(f"the experiments/ folder of a source checkout is needed here ({err})")
     return registry
 
 
@@ -310,7 +302,7 @@ def _budget(
     methods=None,
     showcase=None,
 ):
-    from experiments.common import TRAIN_DIR, Budget, policies_in
+    from skytwin.experiments.common import TRAIN_DIR, Budget, policies_in
 
     chosen = tuple(m.strip() for m in methods.split(",")) if methods else None
     for name in (*(chosen or ()), *([showcase] if showcase else [])):

@@ -39,8 +39,6 @@ paper method, so the paper's comparisons can be made on policies that learned to
 from __future__ import annotations
 
 import dataclasses
-import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -50,20 +48,17 @@ import numpy as np
 from skytwin.config import Config
 from skytwin.twin.shield import SHIELD_MODES
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-
 
 def models_dir() -> Path:
     """Where the shipped policies are: the first folder that exists of these.
 
     ``$SKYTWIN_MODELS``; ``models/`` of the source tree (a checkout or an editable
     install); ``<prefix>/share/skytwin/models`` (a wheel install, ``pip install .``);
-    else ./models.
+    else ./models (:func:`skytwin.paths.shipped`).
     """
-    candidates = [REPO_ROOT / "models", Path(sys.prefix) / "share" / "skytwin" / "models"]
-    if os.environ.get("SKYTWIN_MODELS"):
-        candidates.insert(0, Path(os.environ["SKYTWIN_MODELS"]))
-    return next((p for p in candidates if p.is_dir()), Path("models"))
+    from skytwin.paths import shipped
+
+    return shipped("models", "SKYTWIN_MODELS")
 
 
 MODELS_DIR = models_dir()

@@ -2,8 +2,8 @@
 
 import csv
 
-from experiments import fig_sa_convergence
 from skytwin.config import Config
+from skytwin.experiments import fig_sa_convergence
 
 
 def test_sa_convergence_writes_png_and_csv(tmp_path):

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from experiments.backends import run_tasks
-from experiments.common import (
+from skytwin.experiments.backends import run_tasks
+from skytwin.experiments.common import (
     Budget,
     grid_points,
     mean_ci,
@@ -16,7 +16,7 @@ from experiments.common import (
     summarize,
     write_csv,
 )
-from experiments.logs import episodes_to_reach, load_training_logs
+from skytwin.experiments.logs import episodes_to_reach, load_training_logs
 
 
 def _square(x):
@@ -133,7 +133,7 @@ def test_evaluation_table_ratios_are_per_scenario_means(tmp_path):
     """x oracle / x bound average the per-scenario ratios over completed missions only."""
     import json
 
-    from experiments.report import evaluation_table
+    from skytwin.experiments.report import evaluation_table
 
     def run(times, bounds=None):
         rows = []
@@ -160,7 +160,7 @@ def test_evaluation_table_ratios_are_per_scenario_means(tmp_path):
 
 
 def test_claims_count_wins_on_capped_and_completed_only_means():
-    from experiments.report import claims
+    from skytwin.experiments.report import claims
 
     def row(x, method, capped, done, completed):
         return {
@@ -186,7 +186,7 @@ def test_claims_count_wins_on_capped_and_completed_only_means():
 
 
 def test_paired_compares_the_same_scenarios_only():
-    from experiments.report import paired
+    from skytwin.experiments.report import paired
 
     def rows(times):  # None: not completed
         return [

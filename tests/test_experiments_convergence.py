@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from experiments import fig_convergence, fig_served_collisions
-from experiments.common import LEARNED_METHODS, Budget, number, read_csv, write_csv
-from experiments.registry import canonical, make_figure
+from skytwin.experiments import fig_convergence, fig_served_collisions
+from skytwin.experiments.common import LEARNED_METHODS, Budget, number, read_csv, write_csv
+from skytwin.experiments.registry import canonical, make_figure
 
 
 def _logs(tmp_path, episodes=45, methods=LEARNED_METHODS):
@@ -106,7 +106,7 @@ def test_cli_bad_input_exits_2_with_a_message(tmp_path):
 def test_retrain_writes_policies_and_logs_the_figures_then_use(tmp_path):
     from pathlib import Path
 
-    from experiments.retrain import retrain_all
+    from skytwin.experiments.retrain import retrain_all
 
     budget = retrain_all(Budget(workers=1), steps=100, echo=lambda _: None, runs_dir=tmp_path)
     assert set(budget.policies) == set(LEARNED_METHODS)
@@ -119,7 +119,7 @@ def test_retrain_writes_policies_and_logs_the_figures_then_use(tmp_path):
 def test_retrain_reads_the_run_record_of_the_shipped_model(tmp_path, monkeypatch):
     import json
 
-    from experiments import retrain
+    from skytwin.experiments import retrain
 
     monkeypatch.setattr(retrain, "MODELS_DIR", tmp_path)
     run = {"steps": 7, "train_freq": 3, "max_minutes": 1.5, "not_a_field": 1}
@@ -134,7 +134,7 @@ def test_retrain_reads_the_run_record_of_the_shipped_model(tmp_path, monkeypatch
 
 def test_convergence_summarises_each_group_against_its_own_threshold(tmp_path):
     """Paper methods and ego-safe variants: one panel each, thresholds per group."""
-    from experiments.common import EGO_METHODS
+    from skytwin.experiments.common import EGO_METHODS
 
     budget = _logs(tmp_path / "train", methods=("dt-td3", "td3"))
     _logs(tmp_path / "train", episodes=60, methods=EGO_METHODS[:2])

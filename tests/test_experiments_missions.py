@@ -4,10 +4,10 @@ limit, freshly initialised compact policies and the real planners."""
 import numpy as np
 import pytest
 
-from experiments import fig_state, fig_trajectory
-from experiments.common import _FLOWN, Budget, number, read_csv, with_budget
-from experiments.registry import make_figure
 from skytwin.config import Config
+from skytwin.experiments import fig_state, fig_trajectory
+from skytwin.experiments.common import _FLOWN, Budget, number, read_csv, with_budget
+from skytwin.experiments.registry import make_figure
 
 CFG = Config().override({"slot.max_slots": 60})
 
@@ -112,7 +112,7 @@ def test_trajectory_says_when_no_mission_completes(tmp_path, policies, monkeypat
 
 
 def test_reproduce_plans_the_sweep_points_from_a_measured_probe(policies):
-    from experiments.registry import POINTS_RANGE, plan_points
+    from skytwin.experiments.registry import POINTS_RANGE, plan_points
 
     budget = _budget(policies, methods=("planner-twin",), scenarios=4, chunk=2, points=None)
     sweeps = ["datasize", "users", "obstacles"]

@@ -44,7 +44,8 @@ def test_agents_never_import_the_env():
 def test_matplotlib_only_in_plotting_modules():
     for path in PKG.rglob("*.py"):
         if "matplotlib" in {n.split(".")[0] for n in _imports(path)}:
-            assert "render" in path.stem or "plot" in path.stem, f"{path} imports matplotlib"
+            drawing = "render" in path.stem or "plot" in path.stem or path.stem.startswith("fig_")
+            assert drawing, f"{path} imports matplotlib"
 
 
 def test_the_layering_test_would_catch_a_violation(tmp_path):
@@ -99,3 +100,13 @@ def test_no_import_cycles_between_modules():
     pruned = {n: {t for t in ts if t not in packages} for n, ts in graph.items()}
     assert _cycle(pruned) is None, _cycle(pruned)
     assert _cycle({"a": {"b"}, "b": {"a"}}) is not None  # the check can fail
+
+
+def test_nothing_in_the_package_edits_sys_path():
+    for path in PKG.rglob("*.py"):
+        assert "sys.path" not in path.read_text(encoding="utf-8"), path
+
+
+def test_only_skytwin_paths_derives_paths_from_file():
+    users = [p.name for p in PKG.rglob("*.py") if "__file__" in p.read_text(encoding="utf-8")]
+    assert users == ["paths.py"], users

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 
-from experiments.diagnose import veto_reason
-from experiments.report import ablation_table, changes_from_paper
 from skytwin.config import Config
+from skytwin.experiments.diagnose import veto_reason
+from skytwin.experiments.report import ablation_table, changes_from_paper
 
 
 def _rows(times, **extra):

@@ -15,10 +15,8 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 BACKENDS = ("local", "ray")
 
 
@@ -95,7 +93,10 @@ def _run_ray(fn: Callable, tasks: Sequence[Any], workers: int | None, address: s
 
 def _ray_init_args(workers: int | None, address: str | None) -> dict[str, Any]:
     """Local instance: ``workers`` CPUs; the repository on the workers' path either way."""
-    path = os.pathsep.join(p for p in (str(REPO_ROOT), os.environ.get("PYTHONPATH")) if p)
+    from skytwin.paths import source_root
+
+    root = source_root()  # a checkout: the workers import skytwin from it
+    path = os.pathsep.join(p for p in (root and str(root), os.environ.get("PYTHONPATH")) if p)
     args: dict[str, Any] = {
         "runtime_env": {"env_vars": {"PYTHONPATH": path, "OMP_NUM_THREADS": "1"}},
         "log_to_driver": False,

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from experiments.common import number, rolling  # noqa: E402
+from skytwin.experiments.common import number, rolling  # noqa: E402
 
 STYLE = {  # method -> colour, line style, marker, label
     "dt-td3": ("tab:red", "-", "o", "DT-assisted SATD3TD (dt-td3)"),

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import Budget, out_dir, write_csv
 from skytwin.config import Config
+from skytwin.experiments.common import Budget, out_dir, write_csv
 from skytwin.scheduling import solve
 from skytwin.world.city import scene_from_seed
 
@@ -112,7 +112,7 @@ def _rows(results: dict) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """Two panels: mean path length with 95% band and the optimum; mean gap to optimum."""
-    from experiments.plotting import plt, save
+    from skytwin.experiments.plotting import plt, save
 
     fig, (ax, gx) = plt.subplots(1, 2, figsize=(11, 4.2))
     for m, c in results["curves"].items():

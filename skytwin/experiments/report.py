@@ -1,6 +1,6 @@
 """Markdown tables of the figure CSVs, for ``results/REPORT.md``.
 
-``python -m experiments.report [FOLDER]`` prints, for each sweep figure, one table
+``python -m skytwin.experiments.report [FOLDER]`` prints, for each sweep figure, one table
 (points x methods) of the mean mission time with failures at the limit, its 95% CI,
 and the completed / flown missions; the mean over completed missions only; the
 convergence summary; and the held-out evaluation table of ``results/evaluation/``
@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import FIGURES_DIR, REPO_ROOT, mean_ci, number, read_csv
-from skytwin.methods import families, paired
+from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
+from skytwin.methods import families, models_dir, paired
+from skytwin.paths import results_dir
 
-EVALUATION_DIR = REPO_ROOT / "results" / "evaluation"
-MODELS_DIR = REPO_ROOT / "models"
+EVALUATION_DIR = results_dir() / "evaluation"
+MODELS_DIR = models_dir()
 DENSE_DIR = EVALUATION_DIR / "dense"
 """The same held-out cities at obstacle ratio 0.10 (``--obstacle-ratio 0.1``)."""
 EVALUATION_ORDER = tuple(name for family in families() for name in family)

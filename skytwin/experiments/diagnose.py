@@ -1,6 +1,6 @@
 """What a method does on held-out cities: its actions and why its moves were vetoed.
 
-``python -m experiments.diagnose METHOD [N]`` flies the shipped policy of ``METHOD`` on
+``python -m skytwin.experiments.diagnose METHOD [N]`` flies the shipped policy of ``METHOD`` on
 the first N held-out evaluation cities and prints a JSON object: the mean and standard
 deviation of each action component over all slots (a state-independent actor has
 standard deviation 0), the share of vetoed slots by reason (``ceiling``, ``floor``,
@@ -8,7 +8,7 @@ standard deviation 0), the share of vetoed slots by reason (``ceiling``, ``floor
 altitude the UAV ends at, and per mission the slot from which it stopped moving for
 good (a hover to the end of the episode).
 
-``python -m experiments.diagnose crashes METHOD A:B [section.field=value ...]`` explains
+``python -m skytwin.experiments.diagnose crashes METHOD A:B [section.field=value ...]`` explains
 every crash of ``METHOD`` on held-out cities A..B-1 (optionally with config overrides,
 e.g. ``city.obstacle_ratio=0.1``): the slot, the UAV's position and altitude, the
 commanded end point, the building hit and how many of its cells the twin knew before

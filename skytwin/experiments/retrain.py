@@ -19,11 +19,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from experiments.backends import run_tasks
-from experiments.common import LEARNED_METHODS, REPO_ROOT, Budget
+from skytwin.experiments.backends import run_tasks
+from skytwin.experiments.common import LEARNED_METHODS, Budget
+from skytwin.methods import models_dir
+from skytwin.paths import results_dir
 
-RUNS_DIR = REPO_ROOT / "runs" / "reproduce"
-MODELS_DIR = REPO_ROOT / "models"
+RUNS_DIR = results_dir().parent / "runs" / "reproduce"
+MODELS_DIR = models_dir()
 
 
 def shipped_spec(method: str, steps: int | None = None) -> Any:

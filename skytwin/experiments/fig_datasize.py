@@ -1,4 +1,4 @@
-"""Paper Fig. "mission time vs number of GUs": K from 5 to 20.
+"""Paper Fig. "mission time vs data size": data volume per GU from 5 to 25 Mbit.
 
 Each point: every method of the budget (the four learned ones and the two planners)
 flown deterministically on the same held-out scenarios (>= 50 in the full budget), the
@@ -7,20 +7,20 @@ also has the mean over completed missions only) and the completion rate. The CSV
 one row per point and method with the number of missions, completed, failed and
 crashed ones (see :func:`experiments.common.summarize`).
 
-Writes ``fig_users.png`` and ``fig_users.csv``.
+Writes ``fig_datasize.png`` and ``fig_datasize.csv``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.common import Budget, grid_points, out_dir, run_sweep, write_csv
 from skytwin.config import Config
+from skytwin.experiments.common import Budget, grid_points, out_dir, run_sweep, write_csv
 
-NAME = "fig_users"
-KNOB = "users"
-VALUES = (5, 10, 15, 20)
-ANCHOR = 10  # the paper's default scenario
+NAME = "fig_datasize"
+KNOB = "data_mbit"
+VALUES = (5.0, 10.0, 15.0, 20.0, 25.0)
+ANCHOR = 10.0  # the paper's default scenario
 
 
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
@@ -32,14 +32,14 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
 
 
 def plot(results: list[dict], out: str | Path | None = None) -> Path:
-    """Mission time and completion rate against number of GUs."""
-    from experiments.plotting import plot_sweep
+    """Mission time and completion rate against data volume per GU [Mbit]."""
+    from skytwin.experiments.plotting import plot_sweep
 
     path = out_dir(out) / f"{NAME}.png"
     return plot_sweep(
         results,
         KNOB,
-        "number of GUs",
+        "data volume per GU [Mbit]",
         path,
-        "Mission time against the number of GUs (8 buildings, 10 Mbit)",
+        "Mission time against data volume per GU (10 GUs, 8 buildings)",
     )

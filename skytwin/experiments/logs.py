@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import number, read_csv, rolling
+from skytwin.experiments.common import number, read_csv, rolling
 
 
 def load_training_logs(train_dir: str | Path, methods: Sequence[str]) -> dict[str, dict]:

@@ -30,12 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from experiments.backends import BACKENDS, one_thread, run_tasks
 from skytwin.config import Config, from_dict, to_dict
+from skytwin.experiments.backends import BACKENDS, one_thread, run_tasks
+from skytwin.paths import results_dir, shipped
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-FIGURES_DIR = REPO_ROOT / "results" / "figures"
-TRAIN_DIR = REPO_ROOT / "results" / "train"
+FIGURES_DIR = results_dir() / "figures"
+TRAIN_DIR = shipped("results/train")
+"""The shipped training logs (the convergence figures read them)."""
 LEARNED_METHODS = ("dt-td3", "td3", "dt-ddpg", "ddpg")
 PLANNERS = ("planner-oracle", "planner-twin")
 SWEEP_METHODS = LEARNED_METHODS + PLANNERS

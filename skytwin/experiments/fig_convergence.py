@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import TRAINED_GROUPS, Budget, out_dir, rolling, write_csv
-from experiments.logs import curve_rows, episodes_to_reach, load_training_logs
 from skytwin.config import Config
+from skytwin.experiments.common import TRAINED_GROUPS, Budget, out_dir, rolling, write_csv
+from skytwin.experiments.logs import curve_rows, episodes_to_reach, load_training_logs
 
 NAME = "fig_convergence"
 WINDOW = 20
@@ -86,7 +86,7 @@ def convergence_summary(logs: dict[str, dict], key: str) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """Draw the smoothed episode reward with its half-std band, one panel per group."""
-    from experiments.plotting import plot_curves, plt, save
+    from skytwin.experiments.plotting import plot_curves, plt, save
 
     groups = results.get("groups") or {"paper": results["logs"]}
     fig, axes = plt.subplots(1, len(groups), figsize=(6.5 * len(groups), 4.2), squeeze=False)

@@ -1,4 +1,4 @@
-"""Paper Fig. "mission time vs data size": data volume per GU from 5 to 25 Mbit.
+"""Paper Fig. "mission time vs obstacle ratio": building volume / area volume, 0.02 to 0.10.
 
 Each point: every method of the budget (the four learned ones and the two planners)
 flown deterministically on the same held-out scenarios (>= 50 in the full budget), the
@@ -7,39 +7,38 @@ also has the mean over completed missions only) and the completion rate. The CSV
 one row per point and method with the number of missions, completed, failed and
 crashed ones (see :func:`experiments.common.summarize`).
 
-Writes ``fig_datasize.png`` and ``fig_datasize.csv``.
+Writes ``fig_obstacles.png`` and ``fig_obstacles.csv``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.common import Budget, grid_points, out_dir, run_sweep, write_csv
 from skytwin.config import Config
+from skytwin.experiments.common import Budget, grid_points, out_dir, run_sweep, write_csv
 
-NAME = "fig_datasize"
-KNOB = "data_mbit"
-VALUES = (5.0, 10.0, 15.0, 20.0, 25.0)
-ANCHOR = 10.0  # the paper's default scenario
+NAME = "fig_obstacles"
+KNOB = "obstacle_ratio"
+VALUES = (0.02, 0.04, 0.06, 0.08, 0.10)
 
 
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
     """Fly the sweep (points of ``VALUES`` picked by ``budget.points``); write the CSV."""
     budget = budget or Budget()
-    rows = run_sweep(cfg or Config(), KNOB, grid_points(VALUES, budget.points, ANCHOR), budget)
+    rows = run_sweep(cfg or Config(), KNOB, grid_points(VALUES, budget.points), budget)
     write_csv(rows, out_dir(out) / f"{NAME}.csv")
     return rows
 
 
 def plot(results: list[dict], out: str | Path | None = None) -> Path:
-    """Mission time and completion rate against data volume per GU [Mbit]."""
-    from experiments.plotting import plot_sweep
+    """Mission time and completion rate against obstacle volume ratio."""
+    from skytwin.experiments.plotting import plot_sweep
 
     path = out_dir(out) / f"{NAME}.png"
     return plot_sweep(
         results,
         KNOB,
-        "data volume per GU [Mbit]",
+        "obstacle volume ratio",
         path,
-        "Mission time against data volume per GU (10 GUs, 8 buildings)",
+        "Mission time against obstacle volume ratio (10 GUs, 10 Mbit)",
     )

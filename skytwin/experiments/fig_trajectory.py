@@ -18,8 +18,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.common import Budget, out_dir, showcase_flyer, write_csv
 from skytwin.config import Config
+from skytwin.experiments.common import Budget, out_dir, showcase_flyer, write_csv
 
 NAME = "fig_trajectory"
 TRIES = 10

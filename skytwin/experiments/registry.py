@@ -14,18 +14,18 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from experiments.common import Budget, out_dir
 from skytwin.config import Config
+from skytwin.experiments.common import Budget, out_dir
 
 FIGURES: dict[str, str] = {
-    "sa_convergence": "experiments.fig_sa_convergence",
-    "state": "experiments.fig_state",
-    "trajectory": "experiments.fig_trajectory",
-    "convergence": "experiments.fig_convergence",
-    "served_collisions": "experiments.fig_served_collisions",
-    "datasize": "experiments.fig_datasize",
-    "users": "experiments.fig_users",
-    "obstacles": "experiments.fig_obstacles",
+    "sa_convergence": "skytwin.experiments.fig_sa_convergence",
+    "state": "skytwin.experiments.fig_state",
+    "trajectory": "skytwin.experiments.fig_trajectory",
+    "convergence": "skytwin.experiments.fig_convergence",
+    "served_collisions": "skytwin.experiments.fig_served_collisions",
+    "datasize": "skytwin.experiments.fig_datasize",
+    "users": "skytwin.experiments.fig_users",
+    "obstacles": "skytwin.experiments.fig_obstacles",
 }
 FLIES_MISSIONS = ("state", "trajectory", "datasize", "users", "obstacles")
 """Figures that fly policies (and so need the trained models)."""
@@ -79,8 +79,8 @@ def distinct_points(cfg: Config, sweeps: list[str], points: int) -> int:
     """How many different scenarios the ``sweeps`` fly with ``points`` points each."""
     import json
 
-    from experiments.common import grid_points, point_config
     from skytwin.config import to_dict
+    from skytwin.experiments.common import grid_points, point_config
 
     seen = set()
     for name in sweeps:
@@ -106,7 +106,7 @@ def plan_points(cfg: Config, budget: Budget, seconds_left: float, sweeps: list[s
     """
     import os
 
-    from experiments.common import SWEEP_METHODS, run_sweep, sweep_methods, with_budget
+    from skytwin.experiments.common import SWEEP_METHODS, run_sweep, sweep_methods, with_budget
 
     probe = with_budget(budget, scenarios=min(budget.chunk, budget.scenarios))
     start = time.perf_counter()
@@ -150,11 +150,11 @@ def reproduce(
     ``<out>/reproduce_log.csv`` (figure, seconds, points, PNG, the run's seconds so far)
     up to date.
     """
-    from experiments.common import with_budget, write_csv
+    from skytwin.experiments.common import with_budget, write_csv
 
     cfg = cfg or Config()
     if retrain:
-        from experiments.retrain import retrain_all
+        from skytwin.experiments.retrain import retrain_all
 
         budget = retrain_all(budget, steps, echo)
     start = time.perf_counter()

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import Budget, out_dir, showcase_flyer, write_csv
 from skytwin.config import Config
+from skytwin.experiments.common import Budget, out_dir, showcase_flyer, write_csv
 
 NAME = "fig_state"
 SLOT = 30
@@ -88,7 +88,7 @@ def _cell_rows(results: dict) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """S1 (APF + communication disk) and S2 (known buildings + sensing disk)."""
-    from experiments.plotting import plt, save
+    from skytwin.experiments.plotting import plt, save
 
     cfg = results["cfg"]
     z_m = float(results["uav_m"][2])

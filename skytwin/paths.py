@@ -1,0 +1,44 @@
+"""Where things are: the source checkout (if any), the shipped data, the default outputs.
+
+The only module that derives paths from ``__file__``. A source checkout (the folder
+above the package holds ``pyproject.toml``, as in a clone or an editable install) keeps
+its data at its root: ``models/``, ``results/train/`` (training logs), ``results/``
+(default outputs). An installed wheel (``pip install .``) carries the shipped policies
+and training logs as data files under ``<prefix>/share/skytwin/``, and writes its
+outputs under ``./results`` of the current folder.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+SHARE_DIR = Path(sys.prefix) / "share" / "skytwin"
+"""Where a wheel install puts the shipped data (``[tool.setuptools.data-files]``)."""
+
+
+def source_root() -> Path | None:
+    """The source checkout holding the package, or None for an installed package."""
+    root = PACKAGE_DIR.parent
+    return root if (root / "pyproject.toml").is_file() else None
+
+
+def shipped(relative: str, env_var: str | None = None) -> Path:
+    """A shipped data folder: the first that exists of these, else ``./relative``.
+
+    ``$env_var`` (when given and set), the checkout's ``relative``, the install's
+    ``share/skytwin/relative``.
+    """
+    root = source_root()
+    candidates = [p for p in (root / relative if root else None, SHARE_DIR / relative) if p]
+    if env_var and os.environ.get(env_var):
+        candidates.insert(0, Path(os.environ[env_var]))
+    return next((p for p in candidates if p.is_dir()), Path(relative))
+
+
+def results_dir() -> Path:
+    """Default output root: the checkout's ``results/``, else ``./results``."""
+    root = source_root()
+    return root / "results" if root else Path("results")
