@@ -55,3 +55,15 @@ def test_veto_reasons():
     assert veto_reason(np.array([500.0, 500.0, 5.0]), cfg) == "floor"
     assert veto_reason(np.array([-3.0, 500.0, 50.0]), cfg) == "wall"
     assert veto_reason(np.array([500.0, 500.0, 50.0]), cfg) == "obstacle"
+
+
+def test_fill_markdown_replaces_only_the_marked_blocks(tmp_path):
+    from skytwin.experiments.report import fill_markdown
+
+    page = tmp_path / "R.md"
+    page.write_text("a\n<!-- t -->\nold\n<!-- /t -->\nb $1 \\1\n<!-- u -->x<!-- /u -->\n")
+    done = fill_markdown(page, {"t": "new | $1 \\1", "missing": "z"})
+    assert done == ["t"]
+    assert page.read_text() == (
+        "a\n<!-- t -->\nnew | $1 \\1\n<!-- /t -->\nb $1 \\1\n<!-- u -->x<!-- /u -->\n"
+    )

@@ -1,6 +1,8 @@
 """Markdown tables of the figure CSVs, for ``results/REPORT.md``.
 
-``python -m skytwin.experiments.report [FOLDER]`` prints, for each sweep figure, one table
+``python -m skytwin.experiments.report --readme README.md`` refreshes the README's
+generated tables (:func:`readme_blocks`). ``python -m skytwin.experiments.report
+[FOLDER]`` prints, for each sweep figure, one table
 (points x methods) of the mean mission time with failures at the limit, its 95% CI,
 and the completed / flown missions; the mean over completed missions only; the
 convergence summary; and the held-out evaluation table of ``results/evaluation/``
@@ -11,6 +13,7 @@ checked scenario by scenario (:func:`paired_table`).
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -24,6 +27,8 @@ EVALUATION_DIR = results_dir() / "evaluation"
 MODELS_DIR = models_dir()
 DENSE_DIR = EVALUATION_DIR / "dense"
 """The same held-out cities at obstacle ratio 0.10 (``--obstacle-ratio 0.1``)."""
+STRICT_DIR = EVALUATION_DIR / "strict"
+"""The same cities flown with ``--shield strict`` (unknown cells are obstacles)."""
 EVALUATION_ORDER = tuple(name for family in families() for name in family)
 """Every method, grouped by env family with its yardstick (``skytwin.methods.families``)."""
 
@@ -233,6 +238,7 @@ def paired_table(folder: Path = EVALUATION_DIR) -> str:
 
 def changes_from_paper(name: str) -> str:
     """What a method changes from the paper's method, read off the registry's axes."""
+    from skytwin.env.frame import FRAME_WIDTH_RAD
     from skytwin.methods import get_method
 
     m = get_method(name)
@@ -243,12 +249,16 @@ def changes_from_paper(name: str) -> str:
         changes.append("ego vector state")
     if m.frame == "target":
         changes.append("target-relative heading")
-    if m.frame == "cone":
-        changes.append("heading within 45 degrees of the target")
+    if m.frame in ("cone", "narrow"):
+        width = round(math.degrees(FRAME_WIDTH_RAD[m.frame]))
+        changes.append(f"heading within {width} degrees of the target")
     if m.substitute:
         changes.append("substituting shield")
     if m.boundary == "clamp":
         changes.append("clamped band")
+    if m.train_obstacle_ratio:
+        low, high = m.train_obstacle_ratio
+        changes.append(f"trained on obstacle ratios {low}..{high}")
     return ", ".join(changes) or "none (the paper's)"
 
 
@@ -310,6 +320,32 @@ def ablation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -> 
     return "\n".join(lines)
 
 
+def readme_blocks() -> dict[str, str]:
+    """The README's generated tables, by their ``<!-- name -->`` markers."""
+    return {
+        "eval-table": evaluation_table(),
+        "pairs": paired_table(),
+        "ablation": ablation_table(),
+        "ablation-dense": ablation_table(DENSE_DIR),
+        "ablation-strict": ablation_table(STRICT_DIR),
+        "ablation-strict-dense": ablation_table(STRICT_DIR / "dense"),
+    }
+
+
+def fill_markdown(path: Path, blocks: dict[str, str]) -> list[str]:
+    """Replace each ``<!-- name -->...<!-- /name -->`` block of ``path``; the names done."""
+    import re
+
+    text, done = path.read_text(encoding="utf-8"), []
+    for name, table in blocks.items():
+        pattern = rf"<!-- {re.escape(name)} -->.*?<!-- /{re.escape(name)} -->"
+        block = f"<!-- {name} -->\n{table}\n<!-- /{name} -->"
+        text, n = re.subn(pattern, lambda _, block=block: block, text, flags=re.S)
+        done += [name] * bool(n)
+    path.write_text(text, encoding="utf-8")
+    return done
+
+
 def main(folder: Path = FIGURES_DIR) -> None:
     """Print every table whose CSV exists in ``folder``, and the claim checks."""
     for name, knob in SWEEPS.items():
@@ -330,5 +366,8 @@ def main(folder: Path = FIGURES_DIR) -> None:
         print(f"### pairs, obstacle ratio 0.10\n\n{paired_table(DENSE_DIR)}\n")
 
 
-if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else FIGURES_DIR)
+if __name__ == "__main__":  # python -m skytwin.experiments.report [FOLDER | --readme FILE]
+    if sys.argv[1:2] == ["--readme"]:
+        print("filled:", ", ".join(fill_markdown(Path(sys.argv[2]), readme_blocks())))
+    else:
+        main(Path(sys.argv[1]) if len(sys.argv) > 1 else FIGURES_DIR)
