@@ -88,3 +88,22 @@ def test_method_help_names_every_registry_method():
 
     assert set(METHODS) <= words(_METHOD_HELP)
     assert set(LEARNED) <= words(_LEARNED_HELP)
+
+
+def test_config_overrides_and_shield_are_used_and_recorded(tmp_path):
+    out = tmp_path / "e.json"
+    args = ["evaluate", "--method", "scripted-ego-safe", "--seeds", "0:2", "--workers", "1"]
+    extra = ["--shield", "strict", "--set", "uav.v_max_mps=30", "--json", str(out)]
+    assert RUNNER.invoke(app, [*args, *extra]).exit_code == 0
+    data = json.loads(out.read_text())
+    assert data["shield"] == "strict" and data["config"]["uav"]["v_max_mps"] == 30
+    base = tmp_path / "b.json"
+    assert RUNNER.invoke(app, [*args, "--json", str(base)]).exit_code == 0
+    slower = json.loads(base.read_text())["scenarios"][0]["slots"]
+    assert data["scenarios"][0]["slots"] > slower  # 30 m/s flies longer than 40 m/s
+    mission = tmp_path / "m"
+    margs = ["mission", "--method", "scripted-ego-safe", "--out", str(mission), "--set"]
+    assert RUNNER.invoke(app, [*margs, "mission.n_users=4", "--shield", "snapshot"]).exit_code == 0
+    metrics = json.loads((mission / "metrics.json").read_text())
+    assert metrics["shield"] == "snapshot" and metrics["config"]["mission"]["n_users"] == 4
+    assert len(metrics["schedule"]) == 4
