@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh clone:
 #   make mission   -> create .venv, install skytwin, fly a DT-assisted mission with the
-#                     best shipped DT-assisted policy (dt-td3-ego-safe; the faithful dt-td3
+#                     best shipped DT-assisted policy (dt-td3-ego-mix; the faithful dt-td3
 #                     does not complete missions yet: see README "Results")
 #   make test      -> create .venv, install skytwin with test tools, run the suite
 PYTHON ?= python3
@@ -31,7 +31,7 @@ test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q -n 2
 
 mission: $(VENV)/.installed
-	$(BIN)/skytwin mission --method dt-td3-ego-safe --out results/mission
+	$(BIN)/skytwin mission --method dt-td3-ego-mix --out results/mission
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -236,7 +236,7 @@ METHODS: dict[str, Method] = {
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
-DEFAULT_MISSION_METHOD = "dt-td3-ego-safe"
+DEFAULT_MISSION_METHOD = "dt-td3-ego-mix"
 """What ``skytwin mission`` flies by default: the best shipped DT-assisted method on the
 held-out cities (the paper's own ``dt-td3`` completes none; see the README)."""
 
