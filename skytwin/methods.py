@@ -41,11 +41,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from skytwin.config import Config
+from skytwin.policy import Policy
 from skytwin.twin.shield import SHIELD_MODES
 
 
@@ -67,16 +68,6 @@ MODELS_DIR = models_dir()
 
 class MethodError(ValueError):
     """An unknown method name, or a policy file that is missing or unusable."""
-
-
-class Policy(Protocol):
-    """What flies a mission: reset once per episode, then one action per slot."""
-
-    def reset(self, env: Any) -> None:
-        """Prepare for a new episode of ``env`` (called right after ``env.reset``)."""
-
-    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
-        """(3,) action in [-1, 1] for observation ``obs`` (2, m, n) of ``env``."""
 
 
 @dataclass(frozen=True)

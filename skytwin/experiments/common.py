@@ -32,13 +32,15 @@ import numpy as np
 
 from skytwin.config import Config, from_dict, to_dict
 from skytwin.experiments.backends import BACKENDS, one_thread, run_tasks
+from skytwin.methods import METHODS
 from skytwin.paths import results_dir, shipped
 
 FIGURES_DIR = results_dir() / "figures"
 TRAIN_DIR = shipped("results/train")
 """The shipped training logs (the convergence figures read them)."""
-LEARNED_METHODS = ("dt-td3", "td3", "dt-ddpg", "ddpg")
-PLANNERS = ("planner-oracle", "planner-twin")
+LEARNED_METHODS = tuple(name for name, m in METHODS.items() if m.faithful)
+"""The paper's four methods, from the registry (``Method.faithful``)."""
+PLANNERS = tuple(name for name, m in METHODS.items() if m.kind == "planner")
 SWEEP_METHODS = LEARNED_METHODS + PLANNERS
 EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe")
 """Our documented change (egocentric state, trained and flown with the substituting

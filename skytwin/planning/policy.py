@@ -7,7 +7,7 @@ planning itself is numpy-only. ``planner-oracle`` reads the true city (``sim.sce
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -15,20 +15,9 @@ from skytwin.config import Config
 from skytwin.planning.guard import Guard
 from skytwin.planning.oracle import RouteFollower, plan_oracle
 from skytwin.planning.twin import TwinReplanner
+from skytwin.policy import Policy
 
 PLANNERS = ("planner-oracle", "planner-twin")
-
-
-class Policy(Protocol):
-    """What flies a mission: reset once per episode, then one action per slot."""
-
-    name: str
-
-    def reset(self, env: Any) -> None:
-        """Prepare for the episode ``env`` has just been reset to."""
-
-    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
-        """(3,) float32 action in [-1, 1] for this slot."""
 
 
 def _sim(env: Any) -> Any:
