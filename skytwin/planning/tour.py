@@ -13,12 +13,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from skytwin.scheduling.held_karp import grouped_held_karp
+
 MAX_EXACT = 12
 """Largest K solved by Held-Karp."""
 
 
 def held_karp_order(first_cost: np.ndarray, pair_cost: np.ndarray, group: np.ndarray) -> list[int]:
     """The cheapest sequence of candidate points visiting every group once.
+
+    Exact (:func:`skytwin.scheduling.held_karp.grouped_held_karp`) for K <=
+    ``MAX_EXACT``, else nearest neighbour on the points.
 
     Args:
         first_cost: (C,) cost from the start to each point.
@@ -32,46 +37,7 @@ def held_karp_order(first_cost: np.ndarray, pair_cost: np.ndarray, group: np.nda
     k = int(group.max()) + 1
     if k > MAX_EXACT:
         return _greedy_order(first_cost, pair_cost, group, k)
-    n = len(group)
-    dp = np.full((1 << k, n), np.inf)
-    parent = np.full((1 << k, n), -1, dtype=np.int64)
-    for c in range(n):
-        dp[1 << group[c], c] = first_cost[c]
-    masks = np.arange(1 << k)
-    pop = np.array([bin(s).count("1") for s in masks])
-    cols = [np.flatnonzero(group == j) for j in range(k)]
-    for size in range(1, k):
-        layer = masks[pop == size]
-        for j in range(k):
-            src = layer[(layer >> j) & 1 == 0]
-            if len(src):
-                _relax(dp, parent, src, pair_cost[:, cols[j]], cols[j], j)
-    return _unwind(dp, parent, group)
-
-
-def _relax(dp, parent, src, to_j, cols_j, j) -> None:
-    """dp[S + j, b] = min_a dp[S, a] + cost[a, b] for the points b of group j."""
-    total = dp[src][:, :, None] + to_j[None, :, :]  # (S, C, Cj)
-    best = total.argmin(axis=1)
-    value = np.take_along_axis(total, best[:, None, :], axis=1)[:, 0, :]
-    dst = src | (1 << j)
-    old = dp[dst][:, cols_j]
-    better = value < old
-    dp[np.ix_(dst, cols_j)] = np.where(better, value, old)
-    parent[np.ix_(dst, cols_j)] = np.where(better, best, parent[np.ix_(dst, cols_j)])
-
-
-def _unwind(dp, parent, group) -> list[int]:
-    """Read the optimal sequence back from the parent table."""
-    full = dp.shape[0] - 1
-    c = int(np.argmin(dp[full]))
-    seq, mask = [], full
-    while c >= 0:
-        seq.append(c)
-        prev = int(parent[mask, c])
-        mask &= ~(1 << int(group[c]))
-        c = prev
-    return seq[::-1]
+    return grouped_held_karp(first_cost, pair_cost, group)
 
 
 def _greedy_order(first_cost, pair_cost, group, k) -> list[int]:
