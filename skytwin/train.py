@@ -1,8 +1,13 @@
-"""Train a TD3/DDPG agent on any Gymnasium env, resumably.
+"""The one off-policy training loop (:class:`Learner`), and a resumable run on any env.
+
+:class:`Learner` is the loop every training in skytwin runs (act, store the agent's
+input, learn, cut at the step budget); it is driven by :func:`train` here (any
+Gymnasium env: the Pendulum benchmark, the tests) and by ``skytwin.training`` (the
+methods of the registry: validation cities, the best policy, shipping).
 
 :func:`train` runs the paper's Algorithm 2 loop: uniform random actions for the first
 ``td3.learning_starts`` steps, then the actor's action plus Gaussian exploration noise;
-``updates_per_step`` TD3 updates after every env step once learning has started; a
+``updates_per_step`` TD3 updates after every env step past ``learning_starts``; a
 deterministic evaluation on a separate env every ``eval_every_steps`` steps (episodes
 seeded ``eval_seed``, ``eval_seed + 1``, ..., the same ones every time) and at the end.
 
@@ -55,7 +60,11 @@ EnvFn = Callable[[], gym.Env]
 CHECKPOINT, AGENT, CSV_NAME, TB_DIR = "checkpoint.pt", "agent.pt", "episodes.csv", "tb"
 
 
-class TrainingDivergedError(RuntimeError):
+class TrainingError(RuntimeError):
+    """A run cannot start, resume or go on (bad checkpoint, non-finite loss, ...)."""
+
+
+class TrainingDivergedError(TrainingError):
     """A loss became NaN or inf; training stopped and the last good checkpoint is kept."""
 
 
@@ -119,7 +128,6 @@ class TrainResult:
 
 @dataclass
 class _Counters:
-    step: int = 0
     episode: int = 0
     evaluations: list[tuple[int, float]] = field(default_factory=list)
 
@@ -140,7 +148,12 @@ def set_torch_threads(threads: int | None = None) -> int:
 
 
 def to_env_action(action: np.ndarray, space: gym.spaces.Box) -> np.ndarray:
-    """Map an action in [-1, 1]^A linearly onto the Box bounds of ``space``."""
+    """Map an action in [-1, 1]^A linearly onto the Box bounds of ``space``.
+
+    Bounds of [-1, 1] (every skytwin env) leave the action as it is.
+    """
+    if np.all(space.low == -1.0) and np.all(space.high == 1.0):
+        return np.asarray(action, dtype=space.dtype)
     unit = (np.clip(action, -1.0, 1.0) + 1.0) / 2.0
     return (space.low + unit * (space.high - space.low)).astype(space.dtype)
 
@@ -173,15 +186,145 @@ def _check_env(env: gym.Env, agent: TD3Agent) -> None:
         )
 
 
-def _set_bitgen_state(state: dict[str, Any]) -> np.random.Generator:
-    """A numpy Generator with a saved bit-generator state."""
-    bit_generator = getattr(np.random, state["bit_generator"])()
-    bit_generator.state = state
-    return np.random.Generator(bit_generator)
+@dataclass(frozen=True)
+class Episode:
+    """One training episode as the :class:`Learner` flew it."""
+
+    ret: float
+    """Sum of the rewards."""
+    length: int
+    """Env steps."""
+    info: dict[str, Any]
+    """The last step's ``info`` (with the env's episode metrics when the run cut it)."""
+    losses: dict[str, float]
+    """The last update's losses ({} before learning starts)."""
+    cut: bool
+    """The run's step budget ended the episode (stored as truncated)."""
+
+
+class Learner:
+    """The off-policy loop every training in skytwin runs: act, store, learn.
+
+    Uniform random actions for the first ``learning_starts`` steps, then the actor's
+    action plus Gaussian exploration noise; the agent's input (``agent.preprocess``:
+    the pooled maps of the conv presets, the observation itself otherwise) goes into the
+    replay buffer; after step ``learning_starts`` (and from ``refill_until`` on, a
+    resume without a stored buffer), ``updates_per_step`` updates every ``train_freq``
+    steps. Its state (agent, buffer, rng states, step) is what a checkpoint needs.
+
+    Args:
+        env: any Gymnasium env with Box observations and a bounded Box action space.
+        agent: the TD3/DDPG agent (trained in place).
+        rng: noise, random actions and minibatch sampling.
+        train_freq: env steps per update round.
+        updates_per_step: updates per round.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        agent: TD3Agent,
+        rng: np.random.Generator,
+        train_freq: int = 1,
+        updates_per_step: int = 1,
+    ) -> None:
+        _check_env(env, agent)
+        self.env, self.agent, self.rng = env, agent, rng
+        self.train_freq, self.updates_per_step = train_freq, updates_per_step
+        self.buffer = ReplayBuffer(
+            agent.input_space, agent.action_space, agent.cfg.buffer_size, device=agent.device
+        )
+        self.step = 0
+        self.refill_until = 0
+
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        """Uniform random before ``learning_starts``, else pi(s) plus Gaussian noise."""
+        if self.step < self.agent.cfg.learning_starts:
+            return self.rng.uniform(-1.0, 1.0, self.agent.action_dim).astype(np.float32)
+        return self.agent.explore(obs, self.rng)
+
+    def learn(self) -> dict[str, float]:
+        """The updates due at this step; the last one's losses ({} when none is due).
+
+        Raises:
+            NonFiniteLossError: a loss became NaN or inf.
+        """
+        td3 = self.agent.cfg
+        ready = self.step > td3.learning_starts and self.step >= self.refill_until
+        if not ready or self.step % self.train_freq or len(self.buffer) < td3.batch_size:
+            return {}
+        info: dict[str, float] = {}
+        for _ in range(self.updates_per_step):
+            info = self.agent.update(self.buffer.sample(td3.batch_size, self.rng))
+        return info
+
+    def episode(
+        self,
+        seed: int | None = None,
+        options: dict[str, Any] | None = None,
+        stop_at: int | None = None,
+        on_step: Callable[[dict[str, float]], None] | None = None,
+    ) -> Episode:
+        """Fly one training episode, learning as it goes.
+
+        Args:
+            seed: the reset's seed (None: the env's stream goes on).
+            options: the reset's options.
+            stop_at: the run's step budget: the episode is cut (truncated) there.
+            on_step: called after every step with that step's losses ({} if none).
+        """
+        obs, _ = self.env.reset(seed=seed, options=options)
+        stored = self.agent.preprocess(obs)
+        ret, length, losses, done, cut = 0.0, 0, {}, False, False
+        info: dict[str, Any] = {}
+        while not done:
+            action = self.action(obs)
+            env_action = to_env_action(action, self.env.action_space)
+            next_obs, reward, terminated, truncated, info = self.env.step(env_action)
+            cut = not (terminated or truncated) and stop_at is not None and self.step + 1 >= stop_at
+            if cut:
+                truncated, info = True, info | _episode_metrics(self.env)
+            next_stored = self.agent.preprocess(next_obs)
+            self.buffer.add(stored, action, float(reward), next_stored, terminated, truncated)
+            obs, stored, done = next_obs, next_stored, terminated or truncated
+            self.step, length, ret = self.step + 1, length + 1, ret + float(reward)
+            new = self.learn()
+            losses = new or losses
+            if on_step is not None:
+                on_step(new)
+        return Episode(ret, length, info, losses, cut)
+
+    def state(self, with_buffer: bool = True) -> dict[str, Any]:
+        """Agent, rng states and (``with_buffer``) the replay buffer, for a checkpoint."""
+        return {
+            "agent": self.agent.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "env_rng": self.env.unwrapped.np_random.bit_generator.state,
+            "buffer": self.buffer.state_dict() if with_buffer else None,
+        }
+
+    def restore(self, state: dict[str, Any], step: int) -> bool:
+        """Continue from :meth:`state` at env step ``step``; True if the buffer was in it."""
+        self.agent.load_state_dict(state["agent"])
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        self.step = int(step)
+        if state.get("buffer") is None:
+            return False
+        self.buffer.load_state_dict(state["buffer"])
+        return True
+
+
+def _episode_metrics(env: gym.Env) -> dict[str, Any]:
+    """The env's end-of-episode metrics for a cut episode, if it reports them."""
+    metrics = getattr(env.unwrapped, "episode_metrics", None)
+    return metrics() if callable(metrics) else {}
 
 
 class _Run:
-    """The state of one training run; :func:`train` drives it."""
+    """The state of one generic training run; :func:`train` drives it."""
 
     def __init__(
         self,
@@ -196,19 +339,14 @@ class _Run:
         self.ckpt_path = out_dir / CHECKPOINT
         self.env = env_fn()
         self.eval_env = eval_env_fn() if eval_env_fn is not None else None
-        _check_env(self.env, agent)
-        self.buffer = ReplayBuffer(
-            self.env.observation_space,
-            self.env.action_space,
-            agent.cfg.buffer_size,
-            device=agent.device,
-        )
-        self.rng, self.counters = np.random.default_rng(cfg.seed), _Counters()
+        rng = np.random.default_rng(cfg.seed)
+        self.learner = Learner(self.env, agent, rng, updates_per_step=cfg.updates_per_step)
+        self.counters = _Counters()
         self.resumed, self.last_ckpt_episode = resume, 0
         if resume:
             self._restore()
         self.csv = EpisodeCsv(out_dir / CSV_NAME, self.counters.episode if resume else None)
-        purge = self.counters.step if resume else None
+        purge = self.learner.step if resume else None
         self.writer = SummaryWriter(str(out_dir / TB_DIR), purge_step=purge)
 
     def checkpoint(self) -> None:
@@ -216,12 +354,12 @@ class _Run:
         c = self.counters
         state = {
             "kind": "skytwin.train",
-            "agent": self.agent.state_dict(),
-            "buffer": self.buffer.state_dict() if self.cfg.checkpoint_buffer else None,
-            "rng": self.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-            "env_rng": self.env.unwrapped.np_random.bit_generator.state,
-            "counters": {"step": c.step, "episode": c.episode, "evaluations": c.evaluations},
+            **self.learner.state(with_buffer=self.cfg.checkpoint_buffer),
+            "counters": {
+                "step": self.learner.step,
+                "episode": c.episode,
+                "evaluations": c.evaluations,
+            },
             "run_cfg": dataclasses.asdict(self.cfg),
         }
         save_checkpoint(self.ckpt_path, state)
@@ -229,44 +367,23 @@ class _Run:
 
     def _restore(self) -> None:
         state = load_checkpoint(self.ckpt_path, required=("agent", "rng", "env_rng", "counters"))
+        c = state["counters"]
         try:
-            self.agent.load_state_dict(state["agent"])
-            if state.get("buffer") is not None:
-                self.buffer.load_state_dict(state["buffer"])
+            self.learner.restore(state, c["step"])
         except (KeyError, RuntimeError, ValueError) as err:
             raise CheckpointError(self.ckpt_path, f"does not fit this agent/env: {err}") from err
-        self.rng = _set_bitgen_state(state["rng"])
-        torch.set_rng_state(state["torch_rng"])
-        self.env.unwrapped.np_random = _set_bitgen_state(state["env_rng"])
-        c = state["counters"]
-        self.counters = _Counters(c["step"], c["episode"], [tuple(e) for e in c["evaluations"]])
+        self.counters = _Counters(c["episode"], [tuple(e) for e in c["evaluations"]])
         self.last_ckpt_episode = self.counters.episode
 
-    def reset(self) -> np.ndarray:
-        """Reset the training env; only a fresh run's first reset is seeded."""
-        first = not self.resumed and self.counters.episode == 0
-        obs, _ = self.env.reset(seed=self.cfg.seed if first else None)
-        return obs
-
-    def choose_action(self, obs: np.ndarray) -> np.ndarray:
-        """Uniform random before learning starts, else the noisy actor."""
-        if self.counters.step < self.agent.cfg.learning_starts:
-            return self.rng.uniform(-1.0, 1.0, self.agent.action_dim).astype(np.float32)
-        return self.agent.explore(obs, self.rng)
-
-    def learn(self) -> None:
-        """``updates_per_step`` TD3 updates after every step past the random ones."""
-        td3 = self.agent.cfg
-        if self.counters.step <= td3.learning_starts or len(self.buffer) < td3.batch_size:
-            return
-        for _ in range(self.cfg.updates_per_step):
-            try:
-                info = self.agent.update(self.buffer.sample(td3.batch_size, self.rng))
-            except NonFiniteLossError as err:
-                raise TrainingDivergedError(self._diverged_text(err)) from err
-            if self.agent.n_updates % self.cfg.log_every_updates == 0:
-                for key, value in info.items():
-                    self.writer.add_scalar(f"train/{key}", value, self.counters.step)
+    def on_step(self, losses: dict[str, float], bar: tqdm) -> None:
+        """After every env step: progress, loss scalars, evaluation when due."""
+        bar.update(1)
+        step = self.learner.step
+        if losses and self.agent.n_updates % self.cfg.log_every_updates == 0:
+            for key, value in losses.items():
+                self.writer.add_scalar(f"train/{key}", value, step)
+        if self.cfg.eval_every_steps and step % self.cfg.eval_every_steps == 0:
+            self.evaluate()
 
     def _diverged_text(self, err: Exception) -> str:
         kept = (
@@ -275,29 +392,29 @@ class _Run:
             if self.ckpt_path.is_file()
             else "no checkpoint had been written yet"
         )
-        return f"training stopped at env step {self.counters.step}: {err}; {kept}"
+        return f"training stopped at env step {self.learner.step}: {err}; {kept}"
 
     def evaluate(self) -> None:
         """Deterministic evaluation on the eval env; logs the mean return."""
         if self.eval_env is None:
             return
-        cfg = self.cfg
+        cfg, step = self.cfg, self.learner.step
         returns = evaluate(self.agent, self.eval_env, cfg.eval_episodes, cfg.eval_seed)
         mean = float(np.mean(returns))
-        self.counters.evaluations.append((self.counters.step, mean))
-        self.writer.add_scalar("eval/mean_return", mean, self.counters.step)
-        self.writer.add_scalar("eval/std_return", float(np.std(returns)), self.counters.step)
+        self.counters.evaluations.append((step, mean))
+        self.writer.add_scalar("eval/mean_return", mean, step)
+        self.writer.add_scalar("eval/std_return", float(np.std(returns)), step)
 
     def end_episode(self, ep_return: float, length: int, info: Mapping[str, Any]) -> None:
         """Log an episode (CSV, TensorBoard) and checkpoint when due."""
-        c = self.counters
+        c, step = self.counters, self.learner.step
         c.episode += 1
-        row = {"episode": c.episode, "steps": c.step, "return": ep_return, "length": length}
+        row = {"episode": c.episode, "steps": step, "return": ep_return, "length": length}
         row.update(flatten_numeric(info))
         self.csv.append(row)
         for key, value in row.items():
             if key not in ("episode", "steps"):
-                self.writer.add_scalar(f"episode/{key}", value, c.step)
+                self.writer.add_scalar(f"episode/{key}", value, step)
         if c.episode % self.cfg.checkpoint_every_episodes == 0:
             self.checkpoint()
 
@@ -309,28 +426,22 @@ class _Run:
 
 
 def _loop(run: _Run, bar: tqdm) -> None:
-    """Step the env until total_steps; the reset is lazy so checkpoints precede it."""
-    c, cfg = run.counters, run.cfg
-    obs, ep_return, length = None, 0.0, 0
-    while c.step < cfg.total_steps:
-        if obs is None:
-            obs, ep_return, length = run.reset(), 0.0, 0
-        action = run.choose_action(obs)
-        next_obs, reward, terminated, truncated, info = run.env.step(
-            to_env_action(action, run.env.action_space)
-        )
-        run.buffer.add(obs, action, float(reward), next_obs, terminated, truncated)
-        c.step, ep_return, length, obs = c.step + 1, ep_return + float(reward), length + 1, next_obs
-        bar.update(1)
-        run.learn()
-        if cfg.eval_every_steps and c.step % cfg.eval_every_steps == 0:
-            run.evaluate()
-        if terminated or truncated:
-            run.end_episode(ep_return, length, info)
-            bar.set_postfix(episode=c.episode, ret=f"{ep_return:.1f}", refresh=False)
-            obs = None
-    if obs is None and run.last_ckpt_episode != c.episode:
-        run.checkpoint()  # the run ended on an episode boundary: make it resumable there
+    """Episodes until ``total_steps`` (the last one cut there); checkpoints at their ends."""
+    c, cfg, learner = run.counters, run.cfg, run.learner
+    while learner.step < cfg.total_steps:
+        first = not run.resumed and c.episode == 0  # only a fresh run's first reset is seeded
+        try:
+            ep = learner.episode(
+                seed=cfg.seed if first else None,
+                stop_at=cfg.total_steps,
+                on_step=lambda losses: run.on_step(losses, bar),
+            )
+        except NonFiniteLossError as err:
+            raise TrainingDivergedError(run._diverged_text(err)) from err
+        run.end_episode(ep.ret, ep.length, ep.info)
+        bar.set_postfix(episode=c.episode, ret=f"{ep.ret:.1f}", refresh=False)
+    if run.last_ckpt_episode != c.episode:
+        run.checkpoint()  # make the run resumable where it ended
 
 
 def train(
@@ -368,20 +479,20 @@ def train(
     run = _Run(env_fn, eval_env_fn, agent, run_cfg, out, resume)
     bar = tqdm(
         total=run_cfg.total_steps,
-        initial=run.counters.step,
+        initial=run.learner.step,
         unit="step",
         disable=not run_cfg.progress,
         dynamic_ncols=True,
     )
     try:
         _loop(run, bar)
-        if not run.counters.evaluations or run.counters.evaluations[-1][0] != run.counters.step:
+        if not run.counters.evaluations or run.counters.evaluations[-1][0] != run.learner.step:
             run.evaluate()
         agent.save(out / AGENT)
     finally:
         bar.close()
         run.close()
-    c = run.counters
+    c, step = run.counters, run.learner.step
     return TrainResult(
-        c.step, c.episode, agent.n_updates, tuple(c.evaluations), out, time.perf_counter() - start
+        step, c.episode, agent.n_updates, tuple(c.evaluations), out, time.perf_counter() - start
     )

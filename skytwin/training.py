@@ -38,16 +38,13 @@ import torch
 from skytwin.config import Config, to_dict
 from skytwin.methods import Method, save_policy
 from skytwin.seeds import VALIDATION_SEED_BASE
+from skytwin.train import Learner, TrainingDivergedError, TrainingError
 
 VALIDATION_EPISODES = 10
 SELECTION_CITIES = 30
 POLICY_FILES = ("policy.pt", "policy_last.pt")
 REFILL_STEPS = 1000
 MAX_STORED_BUFFER_BYTES = 600 * 1024**2
-
-
-class TrainingError(RuntimeError):
-    """A run cannot start, resume or go on (bad checkpoint, non-finite loss, ...)."""
 
 
 class TrainingInterruptedError(TrainingError):
@@ -73,7 +70,6 @@ class RunSpec:
 
 @dataclass
 class _Counters:
-    step: int = 0
     episode: int = 0
     wall_s: float = 0.0
     best_score: tuple = (-math.inf, -math.inf)
@@ -97,7 +93,6 @@ class _Run:
     """The live state of one training run."""
 
     def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
-        from skytwin.agents.buffer import ReplayBuffer
         from skytwin.agents.td3 import TD3Agent
         from skytwin.methods import make_env
 
@@ -108,42 +103,31 @@ class _Run:
         self.td3 = td3_config(method, spec, cfg)
         space, act = self.env.observation_space, self.env.action_space
         self.agent = TD3Agent(space, act, self.td3, preset=spec.preset, seed=spec.seed)
-        self.buffer = ReplayBuffer(self.agent.input_space, act, self.td3.buffer_size)
-        self.rng = np.random.default_rng(spec.seed)
+        rng = np.random.default_rng(spec.seed)
+        self.learner = Learner(self.env, self.agent, rng, train_freq=spec.train_freq)
         self.env.reset(seed=spec.seed)  # seeds the env's scene stream once
         self.counters = _Counters()
-        self.refill_until = 0
         self.checkpointed_step = 0
         self.resumed_changes: list[str] = []
 
     # -- checkpoints -------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """The whole run state for ``checkpoint.pt``."""
-        state = {
+        small = self.learner.buffer.nbytes <= MAX_STORED_BUFFER_BYTES
+        return {
             "identity": run_identity(self.method, self.spec, self.cfg),
-            "agent": self.agent.state_dict(),
-            "counters": dataclasses.asdict(self.counters),
-            "rng": self.rng.bit_generator.state,
-            "env_rng": self.env.unwrapped.np_random.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
+            **self.learner.state(with_buffer=small),
+            "counters": {"step": self.learner.step, **dataclasses.asdict(self.counters)},
         }
-        if self.buffer.nbytes <= MAX_STORED_BUFFER_BYTES:
-            state["buffer"] = self.buffer.state_dict()
-        return state
 
     def restore(self, state: dict[str, Any]) -> None:
-        """Continue from a :meth:`state`."""
-        self.agent.load_state_dict(state["agent"])
+        """Continue from a :meth:`state`; without a stored buffer, refill it first."""
         c = state["counters"]
-        self.counters = _Counters(c["step"], c["episode"], c["wall_s"], tuple(c["best_score"]))
-        self.checkpointed_step = self.counters.step
-        self.rng.bit_generator.state = state["rng"]
-        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
-        torch.set_rng_state(state["torch_rng"])
-        if "buffer" in state:
-            self.buffer.load_state_dict(state["buffer"])
-        else:
-            self.refill_until = self.counters.step + REFILL_STEPS
+        had_buffer = self.learner.restore(state, c["step"])
+        self.counters = _Counters(c["episode"], c["wall_s"], tuple(c["best_score"]))
+        self.checkpointed_step = self.learner.step
+        if not had_buffer:
+            self.learner.refill_until = self.learner.step + REFILL_STEPS
 
     def checkpoint(self) -> None:
         """Write ``checkpoint.pt`` and ``policy_last.pt`` atomically."""
@@ -151,7 +135,7 @@ class _Run:
 
         save_checkpoint(self.out / "checkpoint.pt", self.state())
         save_policy(self.agent, self.out / "policy_last.pt", self.meta())
-        self.checkpointed_step = self.counters.step
+        self.checkpointed_step = self.learner.step
 
     def meta(self) -> dict[str, Any]:
         """The JSON record of how the policy was trained."""
@@ -164,7 +148,7 @@ class _Run:
             "run": dataclasses.asdict(self.spec),
             "td3": dataclasses.asdict(self.td3),
             "seed": self.spec.seed,
-            "steps": c.step,
+            "steps": self.learner.step,
             "episodes": c.episode,
             "updates": self.agent.n_updates,
             "wall_time_s": round(c.wall_s, 1),
@@ -173,46 +157,22 @@ class _Run:
             "torch_threads": self.spec.threads,
         } | ({"resumed_with_changes": self.resumed_changes} if self.resumed_changes else {})
 
-    # -- acting and learning ------------------------------------------------------------
-    def action(self, obs: np.ndarray) -> np.ndarray:
-        """Uniform random before ``learning_starts``, else pi(s) plus Gaussian noise."""
-        if self.counters.step < self.td3.learning_starts:
-            return self.rng.uniform(-1.0, 1.0, self.agent.action_dim).astype(np.float32)
-        return self.agent.explore(obs, self.rng)
+    # -- training --------------------------------------------------------------------
+    def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
+        """One training episode on a fresh city; its CSV row and its last losses.
 
-    def learn(self) -> dict[str, float]:
-        """One update every ``train_freq`` steps once learning has started."""
-        step = self.counters.step
-        ready = step >= self.td3.learning_starts and step >= self.refill_until
-        if not ready or step % self.spec.train_freq or len(self.buffer) < self.td3.batch_size:
-            return {}
+        The episode is :meth:`skytwin.train.Learner.episode`, cut at the run's steps.
+        """
         from skytwin.agents.td3 import NonFiniteLossError
 
+        options = training_scene(self.method, self.env.unwrapped)
         try:
-            return self.agent.update(self.buffer.sample(self.td3.batch_size, self.rng))
+            ep = self.learner.episode(options=options, stop_at=self.spec.steps)
         except NonFiniteLossError as err:
-            raise TrainingError(f"{err}; the last good checkpoint is kept") from err
-
-    def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
-        """Run one training episode on a fresh city; its CSV row and last losses."""
-        obs, _ = self.env.reset(options=training_scene(self.method, self.env.unwrapped))
-        stored = self.agent.preprocess(obs)  # what the buffer keeps: the stem's output
-        losses: dict[str, float] = {}
-        done, length = False, 0
-        while not done:
-            action = self.action(obs)
-            next_obs, reward, terminated, truncated, info = self.env.step(action)
-            cut = not (terminated or truncated) and self.counters.step + 1 >= self.spec.steps
-            if cut:  # the run's last step: truncate the episode here, with its metrics
-                truncated, info = True, info | self.env.unwrapped.episode_metrics()
-            next_stored = self.agent.preprocess(next_obs)
-            self.buffer.add(stored, action, reward, next_stored, terminated, truncated)
-            obs, stored, done = next_obs, next_stored, terminated or truncated
-            self.counters.step += 1
-            length += 1
-            losses = self.learn() or losses
+            raise TrainingDivergedError(f"{err}; the last good checkpoint is kept") from err
         self.counters.episode += 1
-        return _numeric_row(self.counters, length, info, self.agent.n_updates), losses
+        step, updates = self.learner.step, self.agent.n_updates
+        return _numeric_row(self.counters, step, ep.length, ep.info, updates), ep.losses
 
     def validate(self) -> dict[str, float]:
         """Deterministic flights on the validation cities; keeps the best policy."""
@@ -266,8 +226,8 @@ def _loss_columns(losses: dict[str, float]) -> dict[str, Any]:
     return {key: losses.get(key, "") for key in LOSS_COLUMNS}
 
 
-def _numeric_row(c: _Counters, length: int, info: dict, updates: int) -> dict[str, Any]:
-    row: dict[str, Any] = {"episode": c.episode, "step": c.step, "length": length}
+def _numeric_row(c: _Counters, step: int, length: int, info: dict, updates: int) -> dict[str, Any]:
+    row: dict[str, Any] = {"episode": c.episode, "step": step, "length": length}
     for key, value in info.items():
         if isinstance(value, (bool, np.bool_)):
             row[key] = int(value)
@@ -460,10 +420,10 @@ def train_method(
 
 def _interrupted(run: _Run, out: Path) -> str:
     """Checkpoint an interrupted run if it moved since the last one; say how to go on."""
-    if run.counters.step > run.checkpointed_step:
+    if run.learner.step > run.checkpointed_step:
         run.checkpoint()
     return (
-        f"interrupted at step {run.counters.step}; checkpoint {out / 'checkpoint.pt'} "
+        f"interrupted at step {run.learner.step}; checkpoint {out / 'checkpoint.pt'} "
         f"(step {run.checkpointed_step}); go on with: skytwin train --method "
         f"{run.method.name} --out {out} --resume"
     )
@@ -473,15 +433,15 @@ def _loop(run: _Run, logs: _Logs) -> None:
     from tqdm import tqdm
 
     started, base_s = time.monotonic(), run.counters.wall_s
-    bar = tqdm(total=run.spec.steps, initial=run.counters.step, mininterval=30, unit="step")
+    bar = tqdm(total=run.spec.steps, initial=run.learner.step, mininterval=30, unit="step")
     try:
-        while run.counters.step < run.spec.steps and not _out_of_time(run, started, base_s):
-            before = run.counters.step
+        while run.learner.step < run.spec.steps and not _out_of_time(run, started, base_s):
+            before = run.learner.step
             row, losses = run.episode()
             _out_of_time(run, started, base_s)
             row["wall_s"] = round(run.counters.wall_s, 1)
             logs.write("train.csv", row | _loss_columns(losses), run.counters.episode)
-            bar.update(run.counters.step - before)
+            bar.update(run.learner.step - before)
             if run.counters.episode % run.spec.eval_every == 0:
                 agg, episode = run.validate(), run.counters.episode
                 logs.write("eval.csv", {"episode": episode} | agg, episode)

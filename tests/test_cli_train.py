@@ -69,7 +69,7 @@ def test_train_then_resume(tmp_path):
     record = json.loads((out / "policy.json").read_text())
     assert record["steps"] == 80 and record["episodes"] == 4  # 20-slot episodes
     assert record["seed"] == 0 and record["config"]["slot"]["max_slots"] == 20
-    assert record["updates"] == 80 - 30 + 1  # one update per step from learning_starts
+    assert record["updates"] == 80 - 30  # one update per step after learning_starts (one loop)
     policy = load_agent_policy(out / "policy.pt")
     obs = np.zeros(policy.obs_shape, np.float32)
     assert policy.act(obs).shape == (3,)
@@ -154,7 +154,7 @@ def test_an_interrupted_run_checkpoints_and_says_how_to_go_on(tmp_path, monkeypa
     def stop_in_third(self):
         calls["n"] += 1
         if calls["n"] == 3:
-            self.counters.step += 7  # a part of an episode flown since the last checkpoint
+            self.learner.step += 7  # a part of an episode flown since the last checkpoint
             raise KeyboardInterrupt
         return episode(self)
 

@@ -98,6 +98,7 @@ def test_an_interrupted_run_resumed_equals_one_run_straight_through(tmp_path):
         b.updates,
         b.evaluations,
     )
+    # one update per step after step learning_starts = 100: steps 101..300
     assert a.steps == 300 and a.episodes == 6 and a.updates == 200 and len(a.evaluations) == 2
     text = (tmp_path / "a" / "episodes.csv").read_text()
     assert text == (tmp_path / "b" / "episodes.csv").read_text()
