@@ -46,15 +46,22 @@ EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-
 """Our documented change (egocentric state, trained and flown with the substituting
 shield), one per paper method, so the paper's DT and TD3-vs-DDPG claims are also checked
 on policies that learned to fly within this machine's training budget."""
-MAP_METHODS = ("dt-td3-map-cone", "td3-map-cone", "dt-td3-map-safe")
+MAP_METHODS = (
+    "dt-td3-map-narrow", "td3-map-narrow", "dt-ddpg-map-narrow",
+    "dt-td3-map-cone", "td3-map-cone", "dt-td3-map-safe",
+)  # fmt: skip
 """The paper's map state read by conv nets, with the heading relative to the target,
-the substituting shield and the clamped band (``skytwin.methods``); the DDPG siblings
-were not trained in this session's budget."""
+the substituting shield and the clamped band (``skytwin.methods``); a name without a
+shipped policy (or training log) is left out where it would be flown (or drawn)."""
 SCRIPTED_METHODS = ("scripted-map-cone", "scripted-ego-safe")
 """The yardsticks that learn nothing (a fixed action in each variant family's env)."""
 EXTRA_METHODS = MAP_METHODS + EGO_METHODS + SCRIPTED_METHODS
 """Beyond the paper: flown by the sweeps when their models are shipped (scripted: always)."""
-TRAINED_GROUPS = {"paper": LEARNED_METHODS, "map-cone": MAP_METHODS, "ego-safe": EGO_METHODS}
+TRAINED_GROUPS = {
+    "paper": LEARNED_METHODS,
+    "map-state": MAP_METHODS,
+    "ego-safe": (*EGO_METHODS, "dt-td3-ego-mix"),
+}
 """The training-curve figures draw one panel per group (their episodes differ)."""
 
 
