@@ -33,8 +33,8 @@ Choices where docs/design.md is silent:
     * The shield sees cells, not buildings: a known cell stands as a box as tall as the
       tallest building overlapping it, so it is conservative near building edges.
     * A crash or an averted move appends the unchanged position to ``trail_m``.
-    * The kinematics are computed with Python floats (``_propose_move``); a test holds
-      them equal to ``skytwin.world.kinematics.propose_move``. Sensing, coverage and the
+    * The kinematics are ``skytwin.world.kinematics.move_floats`` (Python floats, the
+      one forward map). Sensing, coverage and the
       shield's window scan are small numba kernels (``skytwin.twin``).
 """
 
@@ -54,7 +54,7 @@ from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
 from skytwin.twin.twinmap import CoverageMap, TwinMap, sense_and_cover
 from skytwin.world.city import height_map_m
 from skytwin.world.geometry import line_of_sight
-from skytwin.world.kinematics import clamp_into_box, heading_rad
+from skytwin.world.kinematics import clamp_into_box, heading_rad, move_floats
 from skytwin.world.scene import Scene
 
 __all__ = ["SHIELD_MODES", "SlotOutcome", "Simulator"]
@@ -99,24 +99,6 @@ def _frozen(values: Sequence[float]) -> np.ndarray:
     arr = np.array(values, dtype=float)
     arr.setflags(write=False)
     return arr
-
-
-def _propose_move(pos: tuple, action: np.ndarray, v_max_mps: float, slot_s: float):
-    """Paper eq. 1 with Python floats: ((x', y', z'), speed_mps); same maths as kinematics."""
-    a = action.tolist() if type(action) is np.ndarray and action.shape == (3,) else None
-    if a is None:
-        a = np.asarray(action, dtype=float).ravel().tolist()
-    if len(a) != 3 or not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
-        raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action!r}")
-    u0 = (min(max(float(a[0]), -1.0), 1.0) + 1.0) / 2.0
-    u1 = (min(max(float(a[1]), -1.0), 1.0) + 1.0) / 2.0
-    u2 = (min(max(float(a[2]), -1.0), 1.0) + 1.0) / 2.0
-    speed = u0 * v_max_mps
-    psi_ver, psi_hor = u1 * math.pi, u2 * 2.0 * math.pi
-    s = speed * slot_s
-    horizontal = s * math.sin(psi_ver)
-    dx, dy = horizontal * math.cos(psi_hor), horizontal * math.sin(psi_hor)
-    return (pos[0] + dx, pos[1] + dy, pos[2] + s * math.cos(psi_ver)), speed
 
 
 class Simulator:
@@ -222,7 +204,7 @@ class Simulator:
     def step(self, action: np.ndarray) -> SlotOutcome:
         """Run one slot (docs/design.md section 2, steps 2-7) for an action in [-1, 1]^3."""
         p = self._pos
-        q, speed = _propose_move(p, action, self.cfg.uav.v_max_mps, self.cfg.slot.slot_s)
+        q, speed = move_floats(p, action, self.cfg.uav.v_max_mps, self.cfg.slot.slot_s)
         clamped = False
         if self._clamp:  # uav.boundary = "clamp": keep the move inside the flight box
             q, clamped = clamp_into_box(p, q, heading_rad(action), self._box)

@@ -11,11 +11,11 @@ import skytwin.env  # noqa: F401  (registers skytwin/Lawn-v0)
 from skytwin.config import Config
 from skytwin.planning import make_planner, mission_time_lower_bound_s
 from skytwin.planning.bound import service_floor_slots, touch_path_floor_m
-from skytwin.planning.control import action_displacement_m, displacement_to_action
 from skytwin.planning.paths import VisibilityGraph, height_boxes
 from skytwin.planning.tour import best_chain, held_karp_order
 from skytwin.world.city import height_map_m, scene_from_seed
-from skytwin.world.kinematics import propose_move
+from skytwin.world.kinematics import displacement_to_action, propose_move
+from skytwin.world.kinematics import slot_displacement_m as action_displacement_m
 from skytwin.world.scene import Scene
 
 EMPTY = np.zeros((0, 3))

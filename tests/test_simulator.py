@@ -6,7 +6,7 @@ import pytest
 
 from skytwin.config import Config
 from skytwin.radio.channel import bs_uav_rate_bps, uav_gu_rates_bps
-from skytwin.simulator import SHIELD_MODES, Simulator, SlotOutcome, _propose_move
+from skytwin.simulator import SHIELD_MODES, Simulator, SlotOutcome
 from skytwin.twin.sensing import disk_mask
 from skytwin.world.city import height_map_m, scene_from_seed
 from skytwin.world.geometry import segments_hit_boxes
@@ -31,14 +31,22 @@ def _sim(scene, cfg=NO_FADING, mode="twin", schedule=None, seed=0) -> Simulator:
     return Simulator(cfg, scene, schedule, mode, np.random.default_rng(seed))
 
 
-def test_fast_kinematics_equal_the_world_kinematics():
+def test_the_forward_map_is_equation_1():
+    """move_floats (the simulator's) against eq. 1 written out in numpy, clipped actions."""
+    from skytwin.world.kinematics import move_floats
+
     rng = np.random.default_rng(0)
     for a in rng.uniform(-1.5, 1.5, (2000, 3)):
         p = rng.uniform(0, 1000, 3)
-        want, want_speed = propose_move(p, a, 40.0, 1.2)
-        got, speed = _propose_move(tuple(p), a, 40.0, 1.2)
-        assert np.allclose(got, want, rtol=0, atol=1e-9) and speed == pytest.approx(want_speed)
-    got, _ = _propose_move((0.0, 0.0, 0.0), [1, 0, -1], 40.0, 1.2)  # a plain list works too
+        u = (np.clip(a, -1, 1) + 1) / 2
+        v, ver, hor = 40.0 * u[0], np.pi * u[1], 2 * np.pi * u[2]
+        step = (
+            1.2 * v * np.array([np.sin(ver) * np.cos(hor), np.sin(ver) * np.sin(hor), np.cos(ver)])
+        )
+        got, speed = move_floats(tuple(p), a, 40.0, 1.2)
+        assert np.allclose(got, p + step, rtol=0, atol=1e-9) and speed == pytest.approx(v)
+        assert np.array_equal(propose_move(p, a, 40.0, 1.2)[0], np.array(got))
+    got, _ = move_floats((0.0, 0.0, 0.0), [1, 0, -1], 40.0, 1.2)  # a plain list works too
     assert np.allclose(got, [48.0, 0.0, 0.0])
 
 

@@ -9,9 +9,9 @@ Everything is numpy-only except the thin policy adapters, which read ``env.unwra
 """
 
 from skytwin.planning.bound import mission_time_lower_bound_s
-from skytwin.planning.control import displacement_to_action
 from skytwin.planning.oracle import plan_oracle
 from skytwin.planning.policy import PLANNERS, OraclePlanner, Policy, TwinPlanner, make_planner
+from skytwin.world.kinematics import displacement_to_action
 
 __all__ = [
     "PLANNERS",

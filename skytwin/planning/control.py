@@ -1,51 +1,12 @@
-"""Slot-level flying helpers: the inverse action mapping and stepping along a polyline.
+"""Slot-level flying helpers: stepping along a polyline.
 
-``skytwin.world.kinematics`` maps an action a in [-1, 1]^3 linearly to speed
-v in [0, v_max], psi_ver in [0, pi] (from +z) and psi_hor in [0, 2 pi] (from +x), and
-moves the UAV by v * delta_s * (sin psi_ver cos psi_hor, sin psi_ver sin psi_hor,
-cos psi_ver). :func:`displacement_to_action` is its inverse for reachable moves.
+The kinematics in both directions (an action's displacement, the action of a wanted
+displacement) are :mod:`skytwin.world.kinematics`'s.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-
-
-def displacement_to_action(delta_m: np.ndarray, v_max_mps: float, slot_s: float) -> np.ndarray:
-    """The action that flies ``delta_m`` in one slot (speed capped at v_max).
-
-    Args:
-        delta_m: (3,) wanted displacement [m]; longer than v_max * slot_s is shortened
-            along the same direction.
-        v_max_mps: maximum speed [m/s].
-        slot_s: slot length delta_s [s].
-
-    Returns:
-        (3,) float32 action in [-1, 1]; hover (speed 0) for a zero displacement.
-    """
-    d = np.asarray(delta_m, dtype=float).reshape(3)
-    dist = float(np.linalg.norm(d))
-    if not math.isfinite(dist):
-        raise ValueError(f"delta_m = {delta_m!r} must be 3 finite numbers")
-    if dist == 0.0:
-        return np.array([-1.0, 0.0, 0.0], dtype=np.float32)
-    speed = min(v_max_mps, dist / slot_s)
-    psi_ver = math.acos(max(-1.0, min(1.0, d[2] / dist)))
-    psi_hor = math.atan2(d[1], d[0]) % (2.0 * math.pi)
-    u = np.array([speed / v_max_mps, psi_ver / math.pi, psi_hor / (2.0 * math.pi)])
-    return np.clip(2.0 * u - 1.0, -1.0, 1.0).astype(np.float32)
-
-
-def action_displacement_m(action: np.ndarray, v_max_mps: float, slot_s: float) -> np.ndarray:
-    """(3,) displacement [m] that ``action`` really flies (the forward kinematics)."""
-    u = (np.clip(np.asarray(action, dtype=float), -1.0, 1.0) + 1.0) / 2.0
-    s = u[0] * v_max_mps * slot_s
-    ver, hor = u[1] * math.pi, u[2] * 2.0 * math.pi
-    return np.array(
-        [s * math.sin(ver) * math.cos(hor), s * math.sin(ver) * math.sin(hor), s * math.cos(ver)]
-    )
 
 
 def point_along(

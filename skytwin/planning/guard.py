@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from skytwin.config import Config
-from skytwin.planning.control import action_displacement_m, displacement_to_action
 from skytwin.twin.sensing import grid_of
 from skytwin.twin.shield import Shield
+from skytwin.world.kinematics import displacement_to_action, slot_displacement_m
 
 GUARD_MARGIN_M = 0.5
 """Extra clearance of the guard beyond the shield's [m]."""
@@ -58,7 +58,7 @@ class Guard:
         tries += [np.array([0.0, 0.0, min(climb, step * f)]) for f in (1.0, 0.5) if climb > 0]
         for delta in tries:
             act = displacement_to_action(delta, cfg.uav.v_max_mps, cfg.slot.slot_s)
-            q = p + action_displacement_m(act, cfg.uav.v_max_mps, cfg.slot.slot_s)
+            q = p + slot_displacement_m(act, cfg.uav.v_max_mps, cfg.slot.slot_s)
             if not self.shield.averted(tuple(p), tuple(q), sim):
                 return act
         return displacement_to_action(np.zeros(3), cfg.uav.v_max_mps, cfg.slot.slot_s)
@@ -81,7 +81,7 @@ class Guard:
             np.array([0.0, 0.0, -min(down, step)])
         ]:
             act = displacement_to_action(delta, cfg.uav.v_max_mps, cfg.slot.slot_s)
-            q = p + action_displacement_m(act, cfg.uav.v_max_mps, cfg.slot.slot_s)
+            q = p + slot_displacement_m(act, cfg.uav.v_max_mps, cfg.slot.slot_s)
             if np.any(delta) and not self.shield.averted(tuple(p), tuple(q), sim):
                 return act
         return displacement_to_action(np.zeros(3), cfg.uav.v_max_mps, cfg.slot.slot_s)

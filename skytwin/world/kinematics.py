@@ -1,4 +1,8 @@
-"""UAV kinematics (the paper's equation 1) and the action mapping.
+"""UAV kinematics (the paper's equation 1) in both directions, and the action mapping.
+
+The one place the kinematics live: the forward map (:func:`move_floats`, wrapped by
+:func:`propose_move`, :func:`slot_displacement_m` and :func:`displacement_m`), its inverse
+(:func:`displacement_to_action`), the band clamp and the heading.
 
 An action a in [-1, 1]^3 maps linearly to speed v in [0, v_max], vertical angle
 psi_ver in [0, pi] (from the +z axis) and horizontal angle psi_hor in [0, 2 pi]
@@ -36,26 +40,84 @@ def action_to_command(action: np.ndarray, v_max_mps: float) -> tuple[float, floa
     return float(u[0] * v_max_mps), float(u[1] * np.pi), float(u[2] * 2.0 * np.pi)
 
 
-def displacement_m(speed_mps: float, psi_ver_rad: float, psi_hor_rad: float, slot_s: float):
-    """(3,) displacement [m] over one slot of ``slot_s`` seconds (paper eq. 1)."""
+def move_floats(
+    pos: tuple[float, float, float], action: np.ndarray, v_max_mps: float, slot_s: float
+) -> tuple[tuple[float, float, float], float]:
+    """Paper eq. 1 with Python floats: the proposed end point and the commanded speed.
+
+    The one forward map (the simulator's per-slot hot path; :func:`propose_move` and
+    :func:`slot_displacement_m` wrap it).
+
+    Raises:
+        ValueError: if the action is not 3 finite numbers.
+    """
+    a = action.tolist() if type(action) is np.ndarray and action.shape == (3,) else None
+    if a is None:
+        a = np.asarray(action, dtype=float).ravel().tolist()
+    if len(a) != 3 or not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
+        raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action!r}")
+    u0 = (min(max(float(a[0]), -1.0), 1.0) + 1.0) / 2.0
+    u1 = (min(max(float(a[1]), -1.0), 1.0) + 1.0) / 2.0
+    u2 = (min(max(float(a[2]), -1.0), 1.0) + 1.0) / 2.0
+    speed = u0 * v_max_mps
+    dx, dy, dz = _displacement(speed, u1 * math.pi, u2 * 2.0 * math.pi, slot_s)
+    return (pos[0] + dx, pos[1] + dy, pos[2] + dz), speed
+
+
+def _displacement(speed_mps: float, psi_ver_rad: float, psi_hor_rad: float, slot_s: float):
     s = speed_mps * slot_s
-    return np.array(
-        [
-            s * np.sin(psi_ver_rad) * np.cos(psi_hor_rad),
-            s * np.sin(psi_ver_rad) * np.sin(psi_hor_rad),
-            s * np.cos(psi_ver_rad),
-        ]
+    horizontal = s * math.sin(psi_ver_rad)
+    return (
+        horizontal * math.cos(psi_hor_rad),
+        horizontal * math.sin(psi_hor_rad),
+        s * math.cos(psi_ver_rad),
     )
+
+
+def displacement_m(
+    speed_mps: float, psi_ver_rad: float, psi_hor_rad: float, slot_s: float
+) -> np.ndarray:
+    """(3,) displacement [m] over one slot of ``slot_s`` seconds (paper eq. 1)."""
+    return np.array(_displacement(speed_mps, psi_ver_rad, psi_hor_rad, slot_s))
 
 
 def propose_move(
     position_m: np.ndarray, action: np.ndarray, v_max_mps: float, slot_s: float
 ) -> tuple[np.ndarray, float]:
     """Proposed next position p' (3,) [m] and the commanded speed [m/s] for an action."""
-    speed, psi_ver, psi_hor = action_to_command(action, v_max_mps)
-    return np.asarray(position_m, dtype=float) + displacement_m(
-        speed, psi_ver, psi_hor, slot_s
-    ), speed
+    p = np.asarray(position_m, dtype=float).reshape(3)
+    q, speed = move_floats((float(p[0]), float(p[1]), float(p[2])), action, v_max_mps, slot_s)
+    return np.array(q), speed
+
+
+def slot_displacement_m(action: np.ndarray, v_max_mps: float, slot_s: float) -> np.ndarray:
+    """(3,) displacement [m] that ``action`` flies in one slot (the forward map)."""
+    return np.array(move_floats((0.0, 0.0, 0.0), action, v_max_mps, slot_s)[0])
+
+
+def displacement_to_action(delta_m: np.ndarray, v_max_mps: float, slot_s: float) -> np.ndarray:
+    """The action that flies ``delta_m`` in one slot (speed capped at v_max): the inverse.
+
+    Args:
+        delta_m: (3,) wanted displacement [m]; longer than v_max * slot_s is shortened
+            along the same direction.
+        v_max_mps: maximum speed [m/s].
+        slot_s: slot length delta_s [s].
+
+    Returns:
+        (3,) float32 action in [-1, 1]; hover (speed 0) for a zero displacement.
+    """
+    d = np.asarray(delta_m, dtype=float).reshape(3)
+    dist = float(np.linalg.norm(d))
+    if not math.isfinite(dist):
+        raise ValueError(f"delta_m = {delta_m!r} must be 3 finite numbers")
+    if dist == 0.0:
+        return np.array([-1.0, 0.0, 0.0], dtype=np.float32)
+    speed = min(v_max_mps, dist / slot_s)
+    psi_ver = math.acos(max(-1.0, min(1.0, d[2] / dist)))
+    psi_hor = math.atan2(d[1], d[0]) % (2.0 * math.pi)
+    u = np.array([speed / v_max_mps, psi_ver / math.pi, psi_hor / (2.0 * math.pi)])
+    return np.clip(2.0 * u - 1.0, -1.0, 1.0).astype(np.float32)
 
 
 def clamp_into_box(
