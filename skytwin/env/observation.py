@@ -31,62 +31,15 @@ import numpy as np
 from numba import njit
 
 from skytwin.config import Config
+from skytwin.twin.sensing import grid_of
 
 _Window = tuple[slice, slice]
 
 
-class CellGrid:
-    """Cell centres of the state grid and fast windows around a point.
-
-    Attributes:
-        xs: (m,) cell-centre x [m]; ys: (n,) cell-centre y [m].
-        cell_x_m, cell_y_m: cell sizes [m].
-    """
-
-    def __init__(self, cfg: Config) -> None:
-        a = cfg.area
-        self.cell_x_m, self.cell_y_m = a.cell_x_m, a.cell_y_m
-        self.xs = (np.arange(a.grid_m) + 0.5) * a.cell_x_m
-        self.ys = (np.arange(a.grid_n) + 0.5) * a.cell_y_m
-        self.m, self.n = a.grid_m, a.grid_n
-
-    def window(self, x_m: float, y_m: float, r_m: float) -> _Window:
-        """Slices covering every cell whose centre may lie within r_m of (x_m, y_m).
-
-        A superset by up to one cell on each side; the exact test is the caller's.
-        """
-        return _span(x_m, r_m, self.cell_x_m, self.m), _span(y_m, r_m, self.cell_y_m, self.n)
-
-    def squared_distances_m2(self, win: _Window, x_m: float, y_m: float) -> np.ndarray:
-        """(w_x, w_y) squared horizontal distances [m^2] from (x_m, y_m) to the window's cells."""
-        dx = self.xs[win[0]] - x_m
-        dy = self.ys[win[1]] - y_m
-        return np.add.outer(dx * dx, dy * dy)
-
-    def distances_m(self, centre_m: np.ndarray, r_m: float) -> tuple[_Window, np.ndarray]:
-        """Window around ``centre_m`` and the (w_x, w_y) horizontal distances [m] to its cells."""
-        x, y = float(centre_m[0]), float(centre_m[1])
-        win = self.window(x, y, r_m)
-        return win, np.sqrt(self.squared_distances_m2(win, x, y))
-
-    def disk(self, centre_m: np.ndarray, r_m: float) -> tuple[_Window, np.ndarray]:
-        """Window and (w_x, w_y) bool mask of the cells whose centre is within ``r_m``."""
-        x, y = float(centre_m[0]), float(centre_m[1])
-        win = self.window(x, y, r_m)
-        return win, self.squared_distances_m2(win, x, y) <= r_m * r_m
-
-
-def _span(c_m: float, r_m: float, cell_m: float, cells: int) -> slice:
-    """Index range (one cell of slack each side) of centres (i + 0.5) cell in [c - r, c + r]."""
-    lo = math.floor((c_m - r_m) / cell_m - 0.5)
-    hi = math.floor((c_m + r_m) / cell_m - 0.5) + 2
-    return slice(min(max(lo, 0), cells), min(max(hi, 0), cells))
-
-
 def cell_centres_m(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """Cell-centre coordinates of the state grid: ((m,) x [m], (n,) y [m])."""
-    grid = CellGrid(cfg)
-    return grid.xs, grid.ys
+    grid = grid_of(cfg.area)
+    return grid.centres_x_m, grid.centres_y_m
 
 
 def apf_weights(schedule: np.ndarray) -> np.ndarray:
@@ -104,9 +57,9 @@ def apf_weights(schedule: np.ndarray) -> np.ndarray:
 
 def disk_full(cfg: Config, centre_m: np.ndarray, radius_m: float) -> np.ndarray:
     """(m, n) bool: cells whose centre lies within ``radius_m`` of ``centre_m``."""
-    grid = CellGrid(cfg)
+    grid = grid_of(cfg.area)
     out = np.zeros((grid.m, grid.n), dtype=bool)
-    win, mask = grid.disk(centre_m, radius_m)
+    win, mask = grid.disk_window(float(centre_m[0]), float(centre_m[1]), radius_m)
     out[win] = mask
     return out
 
@@ -119,14 +72,15 @@ def apf_patches(
     Value ``mu_k * (d - J_dp) / (K * J_dp)`` where the cell centre is within ``J_dp``
     of GU k horizontally, else 0.
     """
-    grid = CellGrid(cfg)
+    grid = grid_of(cfg.area)
     j_dp = cfg.reward.apf_range_m
     users = np.asarray(users_m, dtype=float).reshape(-1, 3)
     mu = apf_weights(schedule)
     scale = 1.0 / (len(users) * j_dp)
     patches = []
     for k, pos in enumerate(users):
-        win, d = grid.distances_m(pos, j_dp)
+        win, d2 = grid.distance2_window(float(pos[0]), float(pos[1]), j_dp)
+        d = np.sqrt(d2)
         values = np.where(d <= j_dp, mu[k] * (d - j_dp) * scale, 0.0)
         patches.append((win, values))
     return patches
@@ -153,7 +107,7 @@ class ObservationBuilder:
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
         self.shape = (cfg.area.grid_m, cfg.area.grid_n)
-        self.grid = CellGrid(cfg)
+        self.grid = grid_of(cfg.area)
         self.tan_com = math.tan(cfg.radio.beta_com_rad)
         self.tan_sen = math.tan(cfg.radio.beta_sen_rad)
         self.inv_height = 1.0 / cfg.area.height_m
@@ -198,10 +152,11 @@ class ObservationBuilder:
             self._set_served(served)
         x, y, z = np.asarray(position_m, dtype=float).tolist()
         r_com, r_sen = z * self.tan_com, z * self.tan_sen
-        wx, wy = self.grid.window(x, y, max(r_com, r_sen))
+        wx, wy = self.grid.centre_window(x, y, max(r_com, r_sen))
         obs = np.empty((2, *self.shape), dtype=np.float32)
+        xs, ys = self.grid.centres_x_m, self.grid.centres_y_m
         _fill_state(
-            obs, self._base, self._base_clipped, height_m, self.grid.xs, self.grid.ys,
+            obs, self._base, self._base_clipped, height_m, xs, ys,
             (wx.start, wx.stop, wy.start, wy.stop),
             (x, y, r_com * r_com, r_sen * r_sen, z * self.inv_z_max, self.inv_height),
             self._clip_s2,

@@ -77,6 +77,12 @@ class Grid:
         dy = self.centres_y_m[j0:j1] - y_m
         return (slice(i0, i1), slice(j0, j1)), (dx * dx)[:, None] + dy * dy
 
+    def centre_window(self, x_m: float, y_m: float, radius_m: float) -> Window:
+        """The cells whose centre may lie within ``radius_m`` of (x, y) (1-cell slack)."""
+        i0, i1 = centre_range(x_m, radius_m, self.cell_x_m, self.m)
+        j0, j1 = centre_range(y_m, radius_m, self.cell_y_m, self.n)
+        return slice(i0, i1), slice(j0, j1)
+
     def rect_window(self, lo_x_m: float, hi_x_m: float, lo_y_m: float, hi_y_m: float) -> Window:
         """The cells whose closed footprint meets the rectangle [lo_x, hi_x] x [lo_y, hi_y]."""
         i0, i1 = edge_range(lo_x_m, hi_x_m, self.cell_x_m, self.m)
