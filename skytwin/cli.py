@@ -113,9 +113,9 @@ _METHOD_HELP = "method (skytwin.methods): " + help_text()
 
 def _one_torch_thread() -> None:
     """Batch-1 inference of small networks: one thread is fastest and never oversubscribes."""
-    import torch
+    from skytwin.threads import one_thread
 
-    torch.set_num_threads(1)
+    one_thread()
 
 
 def _method_or_fail(name: str):

@@ -127,11 +127,10 @@ def _init_worker(
     name: str, shield: str, cfg_tree: dict, policy_path: str | None, bound: bool
 ) -> None:
     global _WORKER
-    import torch
-
     from skytwin.methods import with_shield
+    from skytwin.threads import one_thread
 
-    torch.set_num_threads(1)
+    one_thread()
     method = with_shield(get_method(name), shield)
     _WORKER = _Flyer(method, from_dict(cfg_tree), policy_path, bound)
 

@@ -32,7 +32,6 @@ good one is kept.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -55,6 +54,7 @@ from skytwin.agents import (
 )
 from skytwin.agents.logbook import EpisodeCsv, flatten_numeric
 from skytwin.config import ConfigError, _rng, _Validated
+from skytwin.threads import available_cores, set_torch_threads  # noqa: F401 (re-exported)
 
 EnvFn = Callable[[], gym.Env]
 CHECKPOINT, AGENT, CSV_NAME, TB_DIR = "checkpoint.pt", "agent.pt", "episodes.csv", "tb"
@@ -130,21 +130,6 @@ class TrainResult:
 class _Counters:
     episode: int = 0
     evaluations: list[tuple[int, float]] = field(default_factory=list)
-
-
-def available_cores() -> int:
-    """CPU cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def set_torch_threads(threads: int | None = None) -> int:
-    """Set torch's intra-op threads to ``threads`` capped at the cores available."""
-    n = min(threads or available_cores(), available_cores())
-    torch.set_num_threads(n)
-    return n
 
 
 def to_env_action(action: np.ndarray, space: gym.spaces.Box) -> np.ndarray:

@@ -38,6 +38,7 @@ import torch
 from skytwin.config import Config, to_dict
 from skytwin.methods import Method, save_policy
 from skytwin.seeds import VALIDATION_SEED_BASE
+from skytwin.threads import set_torch_threads
 from skytwin.train import Learner, TrainingDivergedError, TrainingError
 
 VALIDATION_EPISODES = 10
@@ -96,7 +97,7 @@ class _Run:
         from skytwin.agents.td3 import TD3Agent
         from skytwin.methods import make_env
 
-        torch.set_num_threads(spec.threads)
+        set_torch_threads(spec.threads)
         self.method, self.spec, self.out, self.cfg = method, spec, out, cfg
         self.env = make_env(method, cfg)
         self.eval_env = make_env(method, cfg)

@@ -13,23 +13,12 @@
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from skytwin.threads import one_thread
+
 BACKENDS = ("local", "ray")
-
-
-def one_thread() -> None:
-    """One torch/OpenMP thread per worker: the workers already use every core.
-
-    Sets the variables torch reads at import (cheap: torch is not imported here), and
-    the thread count directly if torch is already loaded.
-    """
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(1)
 
 
 def run_tasks(
