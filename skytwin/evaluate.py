@@ -20,20 +20,18 @@ crash, ``mission_time_s`` for completed missions, ``gus_served``, ``averted_coll
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from skytwin.config import Config, from_dict, to_dict
-from skytwin.env.lawn import METRIC_NAMES as METRIC_KEYS
 from skytwin.env.lawn import scenario_config as scenario_config  # re-export
 from skytwin.methods import Method, get_method, load_policy, make_env
+from skytwin.rollout import EXTRA_COUNTS, fly
 from skytwin.seeds import EVALUATION_SEED_BASE
 from skytwin.world.city import scene_from_seed
 
@@ -55,49 +53,6 @@ def parse_seeds(text: str) -> range:
     if len(parts) > 2 or not 0 <= lo < hi:
         raise ValueError(f"--seeds {text!r} must be A:B with integers 0 <= A < B")
     return range(lo, hi)
-
-
-EXTRA_COUNTS = ("substitutions", "substitutions_boundary", "substitutions_obstacle", "clamps")
-"""Per-mission counts some envs report in ``info``, kept in a mission's metrics."""
-
-
-def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None) -> dict:
-    """Fly one deterministic episode of ``policy`` on ``scene``; the final metrics.
-
-    Args:
-        env: a ``skytwin/Lawn-v0`` env.
-        policy: a :class:`skytwin.methods.Policy`.
-        scene: the city and GUs to fly.
-        seed: the episode seed (fading draws).
-        on_step: optional callback ``on_step(env)`` after reset and after every slot.
-
-    Returns:
-        The final ``info``'s episode metrics (``METRIC_KEYS``) as plain Python values.
-    """
-    obs, info = env.reset(seed=seed, options={"scene": scene})
-    policy.reset(env)
-    if on_step:
-        on_step(env)
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs, env))
-        done = terminated or truncated
-        if on_step:
-            on_step(env)
-    metrics = {key: _plain(info.get(key)) for key in METRIC_KEYS}
-    for key in EXTRA_COUNTS:  # substitutions (skytwin.env.substitute), clamps (uav.boundary)
-        if key in info:
-            metrics[key] = int(info[key])
-    return metrics
-
-
-def _plain(value: Any) -> Any:
-    """Convert numpy scalars to Python and nan to None (JSON-friendly)."""
-    if isinstance(value, (np.generic,)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 class _Flyer:

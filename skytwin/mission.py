@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from skytwin.config import Config, to_dict
-from skytwin.evaluate import fly
 from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method, load_policy, make_env
 from skytwin.outputs import prepare_dir, write_text
+from skytwin.rollout import fly
 from skytwin.seeds import MISSION_SEED_BASE
 from skytwin.world.city import scene_from_seed
 

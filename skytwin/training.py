@@ -177,8 +177,9 @@ class _Run:
 
     def validate(self) -> dict[str, float]:
         """Deterministic flights on the validation cities; keeps the best policy."""
-        from skytwin.evaluate import aggregate, fly
+        from skytwin.evaluate import aggregate
         from skytwin.methods import AgentPolicy
+        from skytwin.rollout import fly
         from skytwin.world.city import scene_from_seed
 
         policy = AgentPolicy(self.agent.stem, self.agent.actor, self.agent.obs_space.shape, {})

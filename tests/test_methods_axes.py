@@ -7,8 +7,8 @@ import numpy as np
 from skytwin.config import Config
 from skytwin.env.frame import TargetFrame, absolute_action
 from skytwin.env.substitute import SafeSubstitution
-from skytwin.evaluate import fly
 from skytwin.methods import METHODS, SCRIPTED, ConstantPolicy, load_policy, make_env, yardstick
+from skytwin.rollout import fly
 from skytwin.world.city import scene_from_seed
 
 

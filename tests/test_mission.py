@@ -79,9 +79,9 @@ def test_mission_errors(tmp_path):
 def test_the_pictures_draw_each_slots_served_state():
     """served_at(frame) grows from none to the final served set; the recorder's slots
     agree with the simulator's service log, slot by slot."""
-    from skytwin.evaluate import fly
     from skytwin.methods import load_policy
     from skytwin.mission import _Recorder, mission_record
+    from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 
     method, cfg = get_method("scripted-ego-safe"), Config()

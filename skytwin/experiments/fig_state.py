@@ -1,7 +1,7 @@
 """Paper Fig. "state space": the two state channels S1 and S2 at one slot of a mission.
 
 ``budget.showcase`` (the paper's ``dt-td3``) flies held-out scenario 0 (10 GUs,
-8 buildings) with :func:`skytwin.evaluate.fly`; the paper's state at slot ``SLOT``
+8 buildings) with :func:`skytwin.rollout.fly`; the paper's state at slot ``SLOT``
 (or the last slot, if the mission ends before) is kept: the observation of the maps
 methods, and for the ego methods the state the paper's policy would see at that point
 (``LawnEnv.map_state``). S1 is the APF of
@@ -51,7 +51,8 @@ class _Capture:
 
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
     """Fly the showcase mission and keep the state of slot ``SLOT``; write the CSV."""
-    from skytwin.evaluate import HELDOUT_SEED_BASE, fly
+    from skytwin.evaluate import HELDOUT_SEED_BASE
+    from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 
     budget = budget or Budget()

@@ -2,7 +2,7 @@
 
 10 GUs and 8 buildings (the default scenario), the UAV starting in the lower-left
 corner. ``budget.showcase`` flies the held-out scenarios 0, 1, ... (at most ``TRIES``
-and at most ``budget.scenarios``) with :func:`skytwin.evaluate.fly` and the first
+and at most ``budget.scenarios``) with :func:`skytwin.rollout.fly` and the first
 completed mission is drawn (the paper
 shows one successful mission; the CSV says which scenario and how many were tried; if
 none completes, the one with the most GUs served is drawn and the title says so).
@@ -27,8 +27,9 @@ TRIES = 10
 
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
     """Fly scenarios until one completes; keep its record; write the CSVs."""
-    from skytwin.evaluate import HELDOUT_SEED_BASE, fly
+    from skytwin.evaluate import HELDOUT_SEED_BASE
     from skytwin.mission import mission_record
+    from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 
     budget = budget or Budget()
