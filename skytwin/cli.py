@@ -219,6 +219,8 @@ def evaluate(
     json_path: str = typer.Option(None, "--json", help="write the full result here"),
     per_scenario: bool = typer.Option(False, help="print one line per scenario"),
     lower_bound: bool = typer.Option(None, help="add the mission-time lower bound (planners: on)"),
+    backend: str = typer.Option("local", help="local (process pool) or ray"),
+    address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
     shield: str = typer.Option(None, help=_SHIELD_HELP),
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
@@ -241,8 +243,8 @@ def evaluate(
             prepare_file(json_path)
         indices = parse_seeds(seeds)
         cfg = scenario_config(base, users, buildings, obstacle_ratio, data_mbit)
-        result = run_evaluation(m, cfg, indices, policy, workers, lower_bound)
-    except (MethodError, SceneGenerationError, ConfigError, ValueError) as err:
+        result = run_evaluation(m, cfg, indices, policy, workers, lower_bound, backend, address)
+    except (MethodError, SceneGenerationError, ConfigError, ValueError, RuntimeError) as err:
         fail(str(err))
     if per_scenario:
         for row in result["scenarios"]:

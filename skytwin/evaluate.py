@@ -9,8 +9,9 @@ training draw with one of these 100 cities has probability zero in practice).
 The episode itself (fading draws) is seeded with the same scenario seed, so a scenario
 flies the same way every time.
 
-Scenarios are flown in parallel over the machine's cores (``concurrent.futures`` with
-spawned worker processes, each loading the policy once and using one torch thread).
+Scenarios are flown in parallel by the task runner (:mod:`skytwin.tasks`: a local pool
+of spawned processes over the machine's cores, or Ray); each worker loads the policy
+once and uses one torch thread.
 
 Per scenario: the env's final episode metrics (``completed`` = all GUs served and no
 crash, ``mission_time_s`` for completed missions, ``gus_served``, ``averted_collisions``,
@@ -20,10 +21,7 @@ crash, ``mission_time_s`` for completed missions, ``gus_served``, ``averted_coll
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +31,7 @@ from skytwin.env.lawn import scenario_config as scenario_config  # re-export
 from skytwin.methods import Method, get_method, load_policy, make_env
 from skytwin.rollout import EXTRA_COUNTS, fly
 from skytwin.seeds import EVALUATION_SEED_BASE
+from skytwin.tasks import run_tasks
 from skytwin.world.city import scene_from_seed
 
 HELDOUT_SEED_BASE = EVALUATION_SEED_BASE
@@ -75,24 +74,22 @@ class _Flyer:
         return row
 
 
-_WORKER: _Flyer | None = None
+_FLYERS: dict[str, _Flyer] = {}
+"""The flyers of this process (a worker keeps its env and policy across scenarios)."""
 
 
-def _init_worker(
-    name: str, shield: str, cfg_tree: dict, policy_path: str | None, bound: bool
-) -> None:
-    global _WORKER
+def _fly_scenario(job: tuple) -> dict:
+    """One scenario of :func:`evaluate`, in whichever process the task runner chose."""
+    import json
+
     from skytwin.methods import with_shield
-    from skytwin.threads import one_thread
 
-    one_thread()
-    method = with_shield(get_method(name), shield)
-    _WORKER = _Flyer(method, from_dict(cfg_tree), policy_path, bound)
-
-
-def _run_worker(index: int) -> dict:
-    assert _WORKER is not None, "worker not initialised"
-    return _WORKER(index)
+    name, shield, cfg_tree, policy_path, bound, index = job
+    key = json.dumps([name, shield, cfg_tree, policy_path, bound], sort_keys=True)
+    if key not in _FLYERS:
+        method = with_shield(get_method(name), shield)
+        _FLYERS[key] = _Flyer(method, from_dict(cfg_tree), policy_path, bound)
+    return _FLYERS[key](index)
 
 
 def _mean(values: Sequence[float]) -> float | None:
@@ -145,6 +142,8 @@ def evaluate(
     policy_path: str | Path | None = None,
     workers: int | None = None,
     lower_bound: bool | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict:
     """Fly ``method`` deterministically on held-out scenarios ``indices``.
 
@@ -157,6 +156,8 @@ def evaluate(
             1 flies in this process.
         lower_bound: add each scenario's mission-time lower bound ``lower_bound_s``
             (``skytwin.planning``); None: for planners only (it costs about a second).
+        backend: ``local`` (process pool) or ``ray`` (:func:`skytwin.tasks.run_tasks`).
+        address: Ray cluster address (None: a local instance).
 
     Returns:
         ``{"method", "shield", "policy", "config", "aggregate", "scenarios"}``, scenarios
@@ -174,7 +175,7 @@ def evaluate(
         path = str(policy_path or method.default_policy_path)
         load_policy(method, cfg, path)  # fail fast on a missing or bad file
     bound = (not method.learned) if lower_bound is None else lower_bound
-    rows = _fly_all(method, cfg, indices, path, workers, bound)
+    rows = _fly_all(method, cfg, indices, path, workers, bound, backend, address)
     return {
         "method": method.name,
         "shield": method.shield,
@@ -185,15 +186,9 @@ def evaluate(
     }
 
 
-def _fly_all(method: Method, cfg: Config, indices: list, path, workers, bound: bool) -> list:
-    workers = min(workers or os.cpu_count() or 1, len(indices))
-    if workers <= 1:
-        flyer = _Flyer(method, cfg, path, bound)
-        return [flyer(i) for i in indices]
-    with ProcessPoolExecutor(
-        workers,
-        mp_context=get_context("spawn"),
-        initializer=_init_worker,
-        initargs=(method.name, method.shield, to_dict(cfg), path, bound),
-    ) as pool:
-        return list(pool.map(_run_worker, indices))
+def _fly_all(
+    method: Method, cfg: Config, indices: list, path, workers, bound: bool, backend, address
+) -> list:
+    tree = to_dict(cfg)
+    jobs = [(method.name, method.shield, tree, path, bound, i) for i in indices]
+    return run_tasks(_fly_scenario, jobs, backend, workers, address)

@@ -39,6 +39,8 @@ TABLE = [
     ("reproduce", "unknown method", ["--methods", "sac"], "unknown method 'sac'"),
     ("train", "not a learned method", ["--method", "scripted"], "needs no training"),
     ("evaluate", "unknown shield", ["--shield", "wall"], "--shield 'wall'"),
+    ("evaluate", "unknown backend", ["--backend", "spark"], "backend = 'spark'"),
+    ("figure", "unknown backend", ["--backend", "spark"], "backend = 'spark'"),
     ("mission", "unknown shield", ["--shield", "wall"], "--shield 'wall'"),
     ("evaluate", "corrupt policy", ["--method", "dt-td3", "--policy", "{tmp}/bad.pt"], "corrupt"),
     ("mission", "corrupt policy", ["--method", "dt-td3", "--policy", "{tmp}/bad.pt"], "corrupt"),

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from skytwin.experiments.backends import run_tasks
 from skytwin.experiments.common import (
     Budget,
     grid_points,
@@ -17,6 +16,7 @@ from skytwin.experiments.common import (
     write_csv,
 )
 from skytwin.experiments.logs import episodes_to_reach, load_training_logs
+from skytwin.tasks import run_tasks
 
 
 def _square(x):

@@ -63,19 +63,32 @@ def test_local_pool_and_serial_sweeps_agree(tmp_path, policies):
     assert _untimed(serial) == _untimed(pool)
 
 
-def test_ray_backend_writes_the_same_csv_on_a_local_two_cpu_instance(tmp_path, policies):
-    """The distributed path, run for real (ray is in the test extra): a local Ray
-    instance with num_cpus=2 writes the same sweep CSV as the serial local backend."""
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance (num_cpus=2) for the Ray tests; the task runner uses it."""
     import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_backend_writes_the_same_csv_on_a_local_two_cpu_instance(tmp_path, policies, local_ray):
+    """The distributed path, run for real (ray is in the test extra): on a local Ray
+    instance with num_cpus=2 a sweep writes the same CSV as the serial local backend,
+    and ``evaluate`` gives the same rows."""
+    from skytwin.evaluate import evaluate
 
     budget = _budget(policies, methods=("planner-twin",), points=1, scenarios=2, chunk=1)
     make_figure("obstacles", cfg=CFG, out=tmp_path / "a", budget=budget)
     _FLOWN.clear()
     on_ray = with_budget(budget, backend="ray", workers=2)
     make_figure("obstacles", cfg=CFG, out=tmp_path / "b", budget=on_ray)
-    assert not ray.is_initialized()  # the backend started its instance and shut it down
     local, flown = (read_csv(tmp_path / d / "fig_obstacles.csv") for d in ("a", "b"))
     assert len(local) == 1 and _untimed(flown) == _untimed(local)
+    here = evaluate("scripted-ego-safe", CFG, range(3), workers=1)
+    there = evaluate("scripted-ego-safe", CFG, range(3), workers=2, backend="ray")
+    assert there["scenarios"] == here["scenarios"] and there["aggregate"] == here["aggregate"]
 
 
 def test_state_figure_keeps_the_slot_and_the_channels(tmp_path, policies):

@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from skytwin.config import Config, from_dict, to_dict
-from skytwin.experiments.backends import BACKENDS, run_tasks
 from skytwin.methods import METHODS
 from skytwin.paths import results_dir, shipped
+from skytwin.tasks import BACKENDS, run_tasks
 from skytwin.threads import one_thread
 
 FIGURES_DIR = results_dir() / "figures"

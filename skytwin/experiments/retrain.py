@@ -19,10 +19,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from skytwin.experiments.backends import run_tasks
 from skytwin.experiments.common import LEARNED_METHODS, Budget
 from skytwin.methods import models_dir
 from skytwin.paths import results_dir
+from skytwin.tasks import run_tasks
 
 RUNS_DIR = results_dir().parent / "runs" / "reproduce"
 MODELS_DIR = models_dir()

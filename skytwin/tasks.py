@@ -1,4 +1,4 @@
-"""Where the missions of a sweep run: a local process pool or a Ray cluster.
+"""Where a batch of missions runs: a local process pool or a Ray cluster (one task runner).
 
 - ``local``: a process pool over the machine's cores (``workers``, default all; spawned
   processes, one torch thread each), or in this process when ``workers == 1`` (which
