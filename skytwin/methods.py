@@ -1,39 +1,23 @@
-"""The methods of the paper's comparison and the planners, by name (docs/design.md section 5).
+"""The methods of the paper's comparison, our variants and the planners, by name.
 
-A *method* is a way to fly: a learned agent (TD3 or DDPG) with a shield mode, or a
-classical planner. Every method is used through the same :class:`Policy` interface,
-``reset(env)`` then ``act(obs, env) -> action`` each slot, so evaluation and the
-mission command treat them alike.
+A *method* is a way to fly (docs/design.md section 5): a learned agent (TD3 or DDPG)
+with a shield mode, a scripted yardstick (a fixed action, no learning) or a classical
+planner; it is a point on named axes (:class:`Method`), and :data:`METHODS` below is the
+registry: every name, help text and list (``help_text``, ``families``, ``paired``,
+``yardstick``, ``LEARNED``) is read from it. Every method flies through the same
+:class:`skytwin.policy.Policy` interface, ``reset(env)`` then ``act(obs, env)`` each
+slot, so evaluation and the mission command treat them alike.
 
-===================  =======  ========  ==============================================
-name                 kind     shield    what it is
-===================  =======  ========  ==============================================
-``dt-td3``           learned  twin      the paper's DT-assisted SATD3TD (the proposal)
-``td3``              learned  snapshot  SATD3TD without DT
-``dt-ddpg``          learned  twin      DT-assisted SADDPG (TD3 with one critic, ...)
-``ddpg``             learned  snapshot  SADDPG without DT
-``planner-oracle``   planner  twin      full-knowledge reference (reads the true city)
-``planner-twin``     planner  twin      replans on the twin map (classical baseline)
-``dt-td3-ego``       learned  twin      dt-td3 on an egocentric vector state (ours)
-``td3-ego``          learned  snapshot  td3 on the same vector state (ours)
-``dt-td3-ego-safe``  learned  twin      ego state, trained and flown with substitution
-``td3-ego-safe``     learned  snapshot  the same without DT (ours)
-``dt-ddpg-ego-safe`` learned  twin      the same with DDPG (ours)
-``ddpg-ego-safe``    learned  snapshot  the same with DDPG, without DT (ours)
-===================  =======  ========  ==============================================
+The paper's four are ``dt-td3``, ``td3``, ``dt-ddpg``, ``ddpg`` (its state, absolute
+heading, cancelling shield, vetoed band). With DT the shield and the state use the twin
+map (``twin``); without DT only the most recent sensing (``snapshot``). A learned
+method's shipped policy is ``<models>/<name>.pt`` (:func:`models_dir`).
 
-With DT the shield and the state use the twin map (``twin``); without DT only the most
-recent sensing (``snapshot``). A learned method's shipped policy lies in
-``models/<name>.pt`` at the repository root.
-
-The ``*-ego`` methods are our documented change, not the paper's: the same world,
-shield, schedule and reward, but the state is the short vector of
-:mod:`skytwin.env.ego_state` read by the ``mlp`` preset, and the heading is steered
-relative to the target GU's bearing, because the paper's conv state trains too slowly
-on this project's 2-core CPU (see that module). The ``*-ego-safe`` methods also train
-and fly through :mod:`skytwin.env.substitute`, a shield that replaces a vetoed move by a
-safe one instead of hovering (the env's own shield still checks every move): one per
-paper method, so the paper's comparisons can be made on policies that learned to fly.
+Our documented changes are axes: the egocentric state (:mod:`skytwin.env.ego_state`,
+``*-ego*``), the target-relative heading frames (:mod:`skytwin.env.frame`), the
+substituting shield (:mod:`skytwin.env.substitute`, ``*-safe`` and the map variants),
+the clamped band (``uav.boundary``) and training on mixed obstacle densities
+(``*-ego-mix``).
 """
 
 from __future__ import annotations
