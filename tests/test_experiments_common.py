@@ -204,3 +204,11 @@ def test_paired_compares_the_same_scenarios_only():
 
     half = stats.t.ppf(0.975, 2) * np.std([-2.0, 0.0, -10.0], ddof=1) / np.sqrt(3)
     assert r["diff_s_ci95"] == pytest.approx(half)
+
+
+def test_every_method_the_figures_name_is_in_the_registry():
+    from skytwin.experiments.common import EXTRA_METHODS, SWEEP_METHODS, TRAINED_GROUPS
+    from skytwin.methods import METHODS
+
+    named = {*EXTRA_METHODS, *SWEEP_METHODS, *(m for g in TRAINED_GROUPS.values() for m in g)}
+    assert named <= set(METHODS), named - set(METHODS)

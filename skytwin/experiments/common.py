@@ -47,13 +47,12 @@ EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-
 """Our documented change (egocentric state, trained and flown with the substituting
 shield), one per paper method, so the paper's DT and TD3-vs-DDPG claims are also checked
 on policies that learned to fly within this machine's training budget."""
-MAP_METHODS = (
-    "dt-td3-map-narrow", "td3-map-narrow", "dt-ddpg-map-narrow",
-    "dt-td3-map-cone", "td3-map-cone", "dt-td3-map-safe",
-)  # fmt: skip
+MAP_METHODS = tuple(
+    name for name, m in METHODS.items() if m.learned and m.state == "maps" and not m.faithful
+)
 """The paper's map state read by conv nets, with the heading relative to the target,
-the substituting shield and the clamped band (``skytwin.methods``); a name without a
-shipped policy (or training log) is left out where it would be flown (or drawn)."""
+the substituting shield and the clamped band (every such method of the registry; one
+without a shipped policy or training log is left out where it would be flown or drawn)."""
 SCRIPTED_METHODS = ("scripted-map-cone", "scripted-ego-safe")
 """The yardsticks that learn nothing (a fixed action in each variant family's env)."""
 EXTRA_METHODS = MAP_METHODS + EGO_METHODS + SCRIPTED_METHODS
