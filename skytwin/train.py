@@ -221,6 +221,8 @@ class Learner:
         )
         self.step = 0
         self.refill_until = 0
+        space = env.action_space
+        self._unit_actions = bool(np.all(space.low == -1.0) and np.all(space.high == 1.0))
 
     def action(self, obs: np.ndarray) -> np.ndarray:
         """Uniform random before ``learning_starts``, else pi(s) plus Gaussian noise."""
@@ -264,7 +266,9 @@ class Learner:
         info: dict[str, Any] = {}
         while not done:
             action = self.action(obs)
-            env_action = to_env_action(action, self.env.action_space)
+            env_action = (
+                action if self._unit_actions else to_env_action(action, self.env.action_space)
+            )
             next_obs, reward, terminated, truncated, info = self.env.step(env_action)
             cut = not (terminated or truncated) and stop_at is not None and self.step + 1 >= stop_at
             if cut:

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
-from skytwin.methods import families, models_dir, paired
+from skytwin.methods import families, models_dir
+from skytwin.methods import paired as method_pairs
 from skytwin.paths import results_dir
 
 EVALUATION_DIR = results_dir() / "evaluation"
@@ -77,7 +78,7 @@ def convergence_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-PAIRS = (*paired("shield", "twin", "snapshot"), *paired("algo", "td3", "ddpg"))
+PAIRS = (*method_pairs("shield", "twin", "snapshot"), *method_pairs("algo", "td3", "ddpg"))
 """(better, worse) orderings the paper claims: DT beats no DT, TD3 beats DDPG; every pair
 of learned methods of the registry that differs only there (``skytwin.methods.paired``)."""
 
