@@ -377,9 +377,6 @@ class ConstantPolicy:
         return self.action.copy()
 
 
-POLICY_KIND = "skytwin.Policy"
-
-
 class AgentPolicy:
     """A trained actor as a :class:`Policy`: deterministic actions pi(s), no noise.
 
@@ -410,30 +407,8 @@ class AgentPolicy:
         return action.numpy().astype(np.float32)
 
 
-def save_policy(agent: Any, path: str | Path, meta: dict) -> Path:
-    """Write the deployable part of a trained agent: its actor weights and ``meta``.
-
-    Args:
-        agent: a ``skytwin.agents.td3.TD3Agent``.
-        path: the ``.pt`` file (written atomically).
-        meta: plain values (config, seed, steps, ...), kept in the file.
-    """
-    from skytwin.agents.checkpoint import save_checkpoint
-
-    actor = {k: v.detach().cpu() for k, v in agent.actor.state_dict().items()}
-    state = {
-        "kind": POLICY_KIND,
-        "preset": agent.preset,
-        "obs_shape": list(agent.obs_space.shape),
-        "action_dim": agent.action_dim,
-        "actor": actor,
-        "meta": meta,
-    }
-    return save_checkpoint(path, state)
-
-
 def load_agent_policy(path: str | Path) -> AgentPolicy:
-    """Rebuild the deterministic policy of a file written by :func:`save_policy`.
+    """Rebuild the deterministic policy of a file written by ``skytwin.agents.save_policy``.
 
     Raises:
         MethodError: the file is missing, corrupt or not a policy file.
@@ -441,7 +416,7 @@ def load_agent_policy(path: str | Path) -> AgentPolicy:
     import torch
     from gymnasium import spaces
 
-    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
+    from skytwin.agents.checkpoint import POLICY_KIND, CheckpointError, load_checkpoint
     from skytwin.agents.networks import make_networks
 
     try:

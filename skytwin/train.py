@@ -13,15 +13,13 @@ seeded ``eval_seed``, ``eval_seed + 1``, ..., the same ones every time) and at t
 
 Actions: the agent acts in [-1, 1]^A, mapped linearly onto the env's Box bounds.
 
-Outputs in ``out_dir``:
-    ``episodes.csv``: one row per training episode: episode, steps (env steps so far),
-        return, length, and every numeric entry of the episode's final ``info``, nested
-        dicts flattened with dotted names (``reward_terms.r1``);
-    ``tb/``: TensorBoard scalars (``episode/*``, ``train/*``, ``eval/*``);
-    ``checkpoint.pt``: written atomically every ``checkpoint_every_episodes`` episodes and
-        at the end, at an episode boundary: networks, targets, optimisers, the numpy and
-        torch RNG states, the env's RNG, the counters and (optionally) the replay buffer;
-    ``agent.pt``: the final agent (:meth:`TD3Agent.load` reads it).
+Outputs in ``out_dir``: the run-folder layout of ``skytwin.agents.logbook`` (the same
+as a method's run): ``train.csv`` (one row per episode), ``eval.csv`` (one row per
+evaluation: mean and std of the returns), ``tb/``, ``checkpoint.pt`` (written
+atomically every ``checkpoint_every_episodes`` episodes and at the end, at an episode
+boundary: networks, targets, optimisers, the numpy and torch RNG states, the env's
+RNG, the counters and, optionally, the replay buffer) and ``policy.pt`` (the final
+actor).
 
 ``resume=True`` continues from ``checkpoint.pt``: with the buffer saved, the resumed run
 is identical to one run straight through (same seed, CPU). A NaN or inf loss stops the
@@ -41,7 +39,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from skytwin.agents import (
@@ -51,13 +48,20 @@ from skytwin.agents import (
     TD3Agent,
     load_checkpoint,
     save_checkpoint,
+    save_policy,
 )
-from skytwin.agents.logbook import EpisodeCsv, flatten_numeric
+from skytwin.agents.logbook import (
+    CHECKPOINT,
+    EVAL_CSV,
+    POLICY,
+    TRAIN_CSV,
+    RunLog,
+    episode_row,
+)
 from skytwin.config import ConfigError, _rng, _Validated
 from skytwin.threads import available_cores, set_torch_threads  # noqa: F401 (re-exported)
 
 EnvFn = Callable[[], gym.Env]
-CHECKPOINT, AGENT, CSV_NAME, TB_DIR = "checkpoint.pt", "agent.pt", "episodes.csv", "tb"
 
 
 class TrainingError(RuntimeError):
@@ -116,7 +120,7 @@ class TrainResult:
     evaluations: tuple[tuple[int, float], ...]
     """(env step, mean evaluation return) of every evaluation."""
     out_dir: Path
-    """Where episodes.csv, tb/, checkpoint.pt and agent.pt are."""
+    """The run folder (train.csv, eval.csv, tb/, checkpoint.pt, policy.pt)."""
     wall_s: float
     """Wall-clock time of this call [s]."""
 
@@ -334,9 +338,8 @@ class _Run:
         self.resumed, self.last_ckpt_episode = resume, 0
         if resume:
             self._restore()
-        self.csv = EpisodeCsv(out_dir / CSV_NAME, self.counters.episode if resume else None)
-        purge = self.learner.step if resume else None
-        self.writer = SummaryWriter(str(out_dir / TB_DIR), purge_step=purge)
+        keep = self.counters.episode if resume else None
+        self.log = RunLog(out_dir, keep, self.learner.step if resume else None)
 
     def checkpoint(self) -> None:
         """Write checkpoint.pt (call only at an episode boundary, before the reset)."""
@@ -370,7 +373,7 @@ class _Run:
         step = self.learner.step
         if losses and self.agent.n_updates % self.cfg.log_every_updates == 0:
             for key, value in losses.items():
-                self.writer.add_scalar(f"train/{key}", value, step)
+                self.log.scalar(f"loss/{key}", value, step)
         if self.cfg.eval_every_steps and step % self.cfg.eval_every_steps == 0:
             self.evaluate()
 
@@ -391,24 +394,20 @@ class _Run:
         returns = evaluate(self.agent, self.eval_env, cfg.eval_episodes, cfg.eval_seed)
         mean = float(np.mean(returns))
         self.counters.evaluations.append((step, mean))
-        self.writer.add_scalar("eval/mean_return", mean, step)
-        self.writer.add_scalar("eval/std_return", float(np.std(returns)), step)
+        row = {"episode": self.counters.episode, "step": step, "return_mean": mean}
+        self.log.write(EVAL_CSV, row | {"return_std": float(np.std(returns))}, step)
 
     def end_episode(self, ep_return: float, length: int, info: Mapping[str, Any]) -> None:
         """Log an episode (CSV, TensorBoard) and checkpoint when due."""
         c, step = self.counters, self.learner.step
         c.episode += 1
-        row = {"episode": c.episode, "steps": step, "return": ep_return, "length": length}
-        row.update(flatten_numeric(info))
-        self.csv.append(row)
-        for key, value in row.items():
-            if key not in ("episode", "steps"):
-                self.writer.add_scalar(f"episode/{key}", value, step)
+        row = episode_row(c.episode, step, ep_return, length, self.agent.n_updates, info)
+        self.log.write(TRAIN_CSV, row, step)
         if c.episode % self.cfg.checkpoint_every_episodes == 0:
             self.checkpoint()
 
     def close(self) -> None:
-        self.writer.close()
+        self.log.close()
         self.env.close()
         if self.eval_env is not None:
             self.eval_env.close()
@@ -477,7 +476,7 @@ def train(
         _loop(run, bar)
         if not run.counters.evaluations or run.counters.evaluations[-1][0] != run.learner.step:
             run.evaluate()
-        agent.save(out / AGENT)
+        save_policy(agent, out / POLICY, {"run": dataclasses.asdict(run_cfg)})
     finally:
         bar.close()
         run.close()

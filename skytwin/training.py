@@ -9,13 +9,13 @@ never trained on. Periodic validation flies ``VALIDATION_EPISODES`` cities of
 policy with the best validation score (completion rate, then mean return) is kept as
 ``policy.pt``; ``policy_last.pt`` holds the latest one.
 
-The run folder holds ``train.csv`` (one row per episode: return, length and every
-numeric entry of the final ``info``), ``eval.csv``, TensorBoard scalars in ``tb/``,
-``checkpoint.pt`` (written atomically: networks, targets, optimisers, rng states,
-counters, the env's rng and, when it is small, the replay buffer), ``policy.pt`` and
-``policy.json`` (config, seed, steps, episodes, wall time). ``resume`` continues from
-``checkpoint.pt``; without a stored buffer the buffer refills for ``REFILL_STEPS``
-steps with the current policy before updates go on.
+The run folder has the layout of ``skytwin.agents.logbook`` (``train.csv`` with the
+last update's losses and the wall time added, ``eval.csv`` one row per validation,
+``tb/``, ``checkpoint.pt``: networks, targets, optimisers, rng states, counters, the
+env's rng and, when it is small, the replay buffer; ``policy.pt``), plus
+``policy_last.pt`` and ``policy.json`` (config, seed, steps, episodes, wall time).
+``resume`` continues from ``checkpoint.pt``; without a stored buffer the buffer
+refills for ``REFILL_STEPS`` steps with the current policy before updates go on.
 
 ``train_freq`` = k means one gradient update every k env steps (1 is the paper's); we
 use k > 1 for the conv presets, whose updates dominate the CPU time.
@@ -23,7 +23,6 @@ use k > 1 for the conv presets, whose updates dominate the CPU time.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -35,8 +34,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from skytwin.agents.checkpoint import save_checkpoint, save_policy
+from skytwin.agents.logbook import CHECKPOINT, EVAL_CSV, POLICY, TRAIN_CSV, RunLog, episode_row
 from skytwin.config import Config, to_dict
-from skytwin.methods import Method, save_policy
+from skytwin.methods import Method
 from skytwin.seeds import VALIDATION_SEED_BASE
 from skytwin.threads import set_torch_threads
 from skytwin.train import Learner, TrainingDivergedError, TrainingError
@@ -132,9 +133,7 @@ class _Run:
 
     def checkpoint(self) -> None:
         """Write ``checkpoint.pt`` and ``policy_last.pt`` atomically."""
-        from skytwin.agents.checkpoint import save_checkpoint
-
-        save_checkpoint(self.out / "checkpoint.pt", self.state())
+        save_checkpoint(self.out / CHECKPOINT, self.state())
         save_policy(self.agent, self.out / "policy_last.pt", self.meta())
         self.checkpointed_step = self.learner.step
 
@@ -172,8 +171,11 @@ class _Run:
         except NonFiniteLossError as err:
             raise TrainingDivergedError(f"{err}; the last good checkpoint is kept") from err
         self.counters.episode += 1
-        step, updates = self.learner.step, self.agent.n_updates
-        return _numeric_row(self.counters, step, ep.length, ep.info, updates), ep.losses
+        info = {k: v for k, v in ep.info.items() if k != "episode_metrics"}  # also top-level
+        row = episode_row(
+            self.counters.episode, self.learner.step, ep.ret, ep.length, self.agent.n_updates, info
+        )
+        return row, ep.losses
 
     def validate(self) -> dict[str, float]:
         """Deterministic flights on the validation cities; keeps the best policy."""
@@ -191,7 +193,7 @@ class _Run:
         score = (agg["completion_rate"], agg["return_mean"])
         if score >= self.counters.best_score:
             self.counters.best_score = score
-            save_policy(self.agent, self.out / "policy.pt", self.meta())
+            save_policy(self.agent, self.out / POLICY, self.meta())
         return agg
 
 
@@ -228,60 +230,6 @@ def _loss_columns(losses: dict[str, float]) -> dict[str, Any]:
     return {key: losses.get(key, "") for key in LOSS_COLUMNS}
 
 
-def _numeric_row(c: _Counters, step: int, length: int, info: dict, updates: int) -> dict[str, Any]:
-    row: dict[str, Any] = {"episode": c.episode, "step": step, "length": length}
-    for key, value in info.items():
-        if isinstance(value, (bool, np.bool_)):
-            row[key] = int(value)
-        elif isinstance(value, (int, float, np.integer, np.floating)):
-            row[key] = float(value) if math.isfinite(value) else ""
-    row.update(updates=updates, wall_s=round(c.wall_s, 1))
-    return row
-
-
-class _Logs:
-    """train.csv, eval.csv and TensorBoard, truncated to the checkpoint on resume."""
-
-    def __init__(self, out: Path, episode: int, resume: bool) -> None:
-        from torch.utils.tensorboard import SummaryWriter
-
-        self.out = out
-        for name in ("train.csv", "eval.csv"):
-            _truncate_csv(out / name, episode if resume else 0)
-        self.tb = SummaryWriter(str(out / "tb"), purge_step=episode if resume else None)
-
-    def write(self, name: str, row: dict[str, Any], episode: int) -> None:
-        """Append ``row`` to ``name`` and its numbers to TensorBoard under ``name``."""
-        path = self.out / name
-        new = not path.exists() or path.stat().st_size == 0
-        with path.open("a", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=list(row), extrasaction="ignore")
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
-        tag = Path(name).stem
-        for key, value in row.items():
-            if isinstance(value, (int, float)) and value is not None and key != "episode":
-                self.tb.add_scalar(f"{tag}/{key}", value, episode)
-
-    def close(self) -> None:
-        """Flush TensorBoard."""
-        self.tb.close()
-
-
-def _truncate_csv(path: Path, episodes: int) -> None:
-    """Keep the header and the rows of the first ``episodes`` episodes (0: delete)."""
-    if not path.exists():
-        return
-    if episodes == 0:
-        path.unlink()
-        return
-    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-    header, rows = lines[:1], lines[1:]
-    keep = [r for r in rows if int(float(r.split(",", 1)[0])) <= episodes]
-    path.write_text("".join(header + keep), encoding="utf-8")
-
-
 def _out_of_time(run: _Run, started: float, base_s: float) -> bool:
     run.counters.wall_s = base_s + time.monotonic() - started
     limit = run.spec.max_minutes
@@ -316,7 +264,7 @@ def _resume_state(out: Path) -> dict[str, Any]:
     from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
 
     try:
-        return load_checkpoint(out / "checkpoint.pt", required=("agent", "counters"))
+        return load_checkpoint(out / CHECKPOINT, required=("agent", "counters"))
     except CheckpointError as err:
         raise TrainingError(f"cannot resume: {err}") from err
 
@@ -399,13 +347,13 @@ def train_method(
         now = run_identity(method, spec, cfg)
         changes = _check_resume(_saved_identity(state, out), now, out, allow_changes)
         spec = _resumed_spec(spec, state)
-    elif (out / "checkpoint.pt").exists():
+    elif (out / CHECKPOINT).exists():
         raise TrainingError(f"{out} already holds a run; pass --resume or choose another --out")
     run = _Run(method, spec, out, cfg)
     if resume:
         run.restore(state)
         run.resumed_changes = changes
-    logs = _Logs(out, run.counters.episode, resume)
+    logs = RunLog(out, *(run.counters.episode if resume else None,) * 2)
     try:
         _loop(run, logs)
     except KeyboardInterrupt:
@@ -413,9 +361,9 @@ def train_method(
         raise TrainingInterruptedError(_interrupted(run, out)) from None
     logs.close()
     run.checkpoint()
-    if not (out / "policy.pt").exists():
-        save_policy(run.agent, out / "policy.pt", run.meta())
-    record = run.meta() | {"policy": str(out / "policy.pt")}
+    if not (out / POLICY).exists():
+        save_policy(run.agent, out / POLICY, run.meta())
+    record = run.meta() | {"policy": str(out / POLICY)}
     (out / "policy.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     return record
 
@@ -431,7 +379,7 @@ def _interrupted(run: _Run, out: Path) -> str:
     )
 
 
-def _loop(run: _Run, logs: _Logs) -> None:
+def _loop(run: _Run, logs: RunLog) -> None:
     from tqdm import tqdm
 
     started, base_s = time.monotonic(), run.counters.wall_s
@@ -442,11 +390,11 @@ def _loop(run: _Run, logs: _Logs) -> None:
             row, losses = run.episode()
             _out_of_time(run, started, base_s)
             row["wall_s"] = round(run.counters.wall_s, 1)
-            logs.write("train.csv", row | _loss_columns(losses), run.counters.episode)
+            logs.write(TRAIN_CSV, row | _loss_columns(losses), run.counters.episode)
             bar.update(run.learner.step - before)
             if run.counters.episode % run.spec.eval_every == 0:
                 agg, episode = run.validate(), run.counters.episode
-                logs.write("eval.csv", {"episode": episode} | agg, episode)
+                logs.write(EVAL_CSV, {"episode": episode} | agg, episode)
             if run.counters.episode % run.spec.checkpoint_every == 0:
                 run.checkpoint()
     finally:

@@ -54,7 +54,7 @@ def test_a_run_stops_at_its_step_budget_mid_episode(tmp_path):
     assert record["steps"] == 50 and record["episodes"] == 3  # 20 + 20 + a cut 10
     rows = _rows(tmp_path / "run" / "train.csv")
     assert [int(r["length"]) for r in rows] == [20, 20, 10]
-    assert rows[-1]["slots"] == "10.0" and rows[-1]["completed"] == "0"
+    assert rows[-1]["slots"] == "10.0" and float(rows[-1]["completed"]) == 0.0
 
 
 def test_train_then_resume(tmp_path):

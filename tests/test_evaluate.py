@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from skytwin.agents import save_policy
 from skytwin.config import Config, ConfigError
 from skytwin.evaluate import (
     HELDOUT_SEED_BASE,
@@ -13,7 +14,7 @@ from skytwin.evaluate import (
     parse_seeds,
     scenario_config,
 )
-from skytwin.methods import MethodError, get_method, save_policy
+from skytwin.methods import MethodError, get_method
 from skytwin.world.city import SceneGenerationError
 
 AGG_KEYS = {

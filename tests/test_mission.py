@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from skytwin.agents import save_policy
 from skytwin.config import Config
-from skytwin.methods import MethodError, get_method, make_env, save_policy
+from skytwin.methods import MethodError, get_method, make_env
 from skytwin.mission import MISSION_SEED_BASE, run_mission, summary_line
 
 FILES = ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json")
@@ -24,7 +25,7 @@ def ego_policy(tmp_path_factory):
 
 
 def test_mission_writes_every_file_and_gif(tmp_path, ego_policy):
-    cfg = Config().override({"slot.max_slots": 25, "mission.n_users": 3})
+    cfg = Config().override({"slot.max_slots": 12, "mission.n_users": 3})
     result = run_mission("dt-td3-ego", 4, tmp_path, True, ego_policy, cfg)
     for name in (*FILES, "mission.gif"):
         assert (tmp_path / name).stat().st_size > 0, name
@@ -38,14 +39,14 @@ def test_mission_writes_every_file_and_gif(tmp_path, ego_policy):
     assert saved == json.loads(json.dumps(result))
     m = saved["metrics"]
     assert saved["scene_seed"] == MISSION_SEED_BASE + 4 and saved["shield"] == "twin"
-    assert m["slots"] <= 25 and 0 <= m["gus_served"] <= 3
+    assert m["slots"] <= 12 and 0 <= m["gus_served"] <= 3
     assert sorted(saved["schedule"]) == [0, 1, 2]
     assert m["completed"] == (m["gus_served"] == 3 and m["crashes"] == 0)
     assert 0 < saved["twin_cells_known_share"] <= 1
 
 
 def test_same_seed_same_mission(tmp_path, ego_policy):
-    cfg = Config().override({"slot.max_slots": 15})
+    cfg = Config().override({"slot.max_slots": 8})
     a = run_mission("dt-td3-ego", 1, tmp_path / "a", False, ego_policy, cfg)
     b = run_mission("dt-td3-ego", 1, tmp_path / "b", False, ego_policy, cfg)
     assert a["metrics"] == b["metrics"]

@@ -8,13 +8,13 @@ import pytest
 import torch
 
 from skytwin.agents import CheckpointError, TD3Agent, load_checkpoint
+from skytwin.agents.logbook import flatten_numeric
 from skytwin.config import ConfigError, TD3Config
 from skytwin.train import (
     RunConfig,
     TrainingDivergedError,
     available_cores,
     evaluate,
-    flatten_numeric,
     set_torch_threads,
     to_env_action,
     train,
@@ -100,8 +100,8 @@ def test_an_interrupted_run_resumed_equals_one_run_straight_through(tmp_path):
     )
     # one update per step after step learning_starts = 100: steps 101..300
     assert a.steps == 300 and a.episodes == 6 and a.updates == 200 and len(a.evaluations) == 2
-    text = (tmp_path / "a" / "episodes.csv").read_text()
-    assert text == (tmp_path / "b" / "episodes.csv").read_text()
+    text = (tmp_path / "a" / "train.csv").read_text()
+    assert text == (tmp_path / "b" / "train.csv").read_text()
     assert any((tmp_path / "b" / "tb").iterdir())
 
 
@@ -134,7 +134,7 @@ def test_a_nan_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path):
     state = load_checkpoint(tmp_path / "checkpoint.pt")
     assert state["counters"]["step"] == 150  # written before the first NaN reward
     assert torch.isfinite(_weights_from_state(state)).all()
-    assert not (tmp_path / "agent.pt").exists()
+    assert not (tmp_path / "policy.pt").exists()
 
 
 def _weights_from_state(state):
@@ -144,14 +144,15 @@ def _weights_from_state(state):
 def test_episode_csv_holds_every_numeric_info_entry_flattened(tmp_path):
     run = RunConfig(total_steps=100, checkpoint_every_episodes=5, threads=1, progress=False)
     train(lambda: InfoAtEnd(_pendulum()), None, _agent(), run, tmp_path)
-    with (tmp_path / "episodes.csv").open() as f:
+    with (tmp_path / "train.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert [r["episode"] for r in rows] == ["1", "2"] and rows[1]["steps"] == "100"
+    assert [r["episode"] for r in rows] == ["1", "2"] and rows[1]["step"] == "100"
     assert set(rows[0]) == {
         "episode",
-        "steps",
+        "step",
         "return",
         "length",
+        "updates",
         "reward_terms.r1",
         "reward_terms.r2",
         "served",

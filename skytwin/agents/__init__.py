@@ -7,11 +7,18 @@ from skytwin.agents.buffer import (
     ReplayBuffer,
     available_memory_bytes,
 )
-from skytwin.agents.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from skytwin.agents.checkpoint import (
+    POLICY_KIND,
+    CheckpointError,
+    load_checkpoint,
+    save_checkpoint,
+    save_policy,
+)
 from skytwin.agents.networks import PRESETS, make_networks, n_parameters
 from skytwin.agents.td3 import NonFiniteLossError, TD3Agent, ddpg_config, resolve_device
 
 __all__ = [
+    "POLICY_KIND",
     "PRESETS",
     "QUANT_ERROR_BOUND",
     "Batch",
@@ -27,4 +34,5 @@ __all__ = [
     "n_parameters",
     "resolve_device",
     "save_checkpoint",
+    "save_policy",
 ]

@@ -79,3 +79,28 @@ def _first_sentence(err: Exception) -> str:
     """The error's first sentence, whole (torch's messages run on for lines)."""
     text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
     return text.split(". ")[0].rstrip(".")
+
+
+POLICY_KIND = "skytwin.Policy"
+
+
+def save_policy(agent: Any, path: str | Path, meta: dict) -> Path:
+    """Write the deployable part of a trained agent: its actor weights and ``meta``.
+
+    ``skytwin.methods.load_agent_policy`` flies the file.
+
+    Args:
+        agent: a ``skytwin.agents.td3.TD3Agent``.
+        path: the ``.pt`` file (written atomically).
+        meta: plain values (config, seed, steps, ...), kept in the file.
+    """
+    actor = {k: v.detach().cpu() for k, v in agent.actor.state_dict().items()}
+    state = {
+        "kind": POLICY_KIND,
+        "preset": agent.preset,
+        "obs_shape": list(agent.obs_space.shape),
+        "action_dim": agent.action_dim,
+        "actor": actor,
+        "meta": meta,
+    }
+    return save_checkpoint(path, state)

@@ -1,13 +1,34 @@
-"""Episode logs: numeric entries of an env's ``info`` and a per-episode CSV."""
+"""The one run-folder layout and logger every training in skytwin writes.
+
+A run folder (``skytwin.train.train`` on any env, ``skytwin.training`` for a method)
+holds:
+
+    ``train.csv``: one row per training episode: episode, step (env steps so far),
+        return, length, updates and every numeric entry of the episode's final
+        ``info``, nested dicts flattened with dotted names (``reward_terms.r1``);
+    ``eval.csv``: one row per evaluation (the episode it followed, its numbers);
+    ``tb/``: TensorBoard scalars, tagged ``train/*`` and ``eval/*`` as the CSVs;
+    ``checkpoint.pt``: the whole run state, written atomically;
+    ``policy.pt``: the trained actor (``TD3Agent.save_policy``; ``skytwin.methods.
+        load_agent_policy`` flies it).
+
+On resume every CSV keeps its rows up to the checkpoint's episode and drops the later
+ones (the resumed run writes them again), and TensorBoard purges the later events, so
+a resumed folder reads like one run straight through.
+"""
 
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+TRAIN_CSV, EVAL_CSV, TB_DIR = "train.csv", "eval.csv", "tb"
+CHECKPOINT, POLICY = "checkpoint.pt", "policy.pt"
 
 
 def flatten_numeric(info: Mapping[str, Any], prefix: str = "") -> dict[str, float]:
@@ -24,19 +45,34 @@ def flatten_numeric(info: Mapping[str, Any], prefix: str = "") -> dict[str, floa
     return out
 
 
+def episode_row(
+    episode: int, step: int, ret: float, length: int, updates: int, info: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The ``train.csv`` row of one episode (non-finite numbers as blanks)."""
+    row: dict[str, Any] = {
+        "episode": episode,
+        "step": step,
+        "return": ret,
+        "length": length,
+        "updates": updates,
+    }
+    for key, value in flatten_numeric(info).items():
+        row.setdefault(key, value if math.isfinite(value) else "")
+    return row
+
+
 class EpisodeCsv:
-    """A per-episode CSV whose header grows when a row brings new keys.
+    """A per-episode CSV (first column ``episode``) whose header grows with new keys.
 
     Args:
         path: the CSV file (rewritten at once).
         keep_until: when resuming, keep the existing rows with ``episode <= keep_until``
-            (and drop later ones, which the resumed run will write again); None starts
-            an empty file.
+            (and drop later ones); None or 0 starts an empty file.
     """
 
     def __init__(self, path: Path, keep_until: int | None) -> None:
         self.path, self.rows = path, self._read(path, keep_until) if keep_until else []
-        self.header = ["episode", "steps", "return", "length"]
+        self.header: list[str] = []
         for row in self.rows:
             self.header += [k for k in row if k not in self.header]
         self._rewrite()
@@ -45,13 +81,14 @@ class EpisodeCsv:
     def _read(path: Path, keep_until: int) -> list[dict[str, Any]]:
         if not path.is_file():
             return []
-        with path.open(newline="") as f:
-            return [r for r in csv.DictReader(f) if int(r["episode"]) <= keep_until]
+        with path.open(newline="", encoding="utf-8") as f:
+            return [r for r in csv.DictReader(f) if int(float(r["episode"])) <= keep_until]
 
     def _rewrite(self) -> None:
-        with self.path.open("w", newline="") as f:
+        with self.path.open("w", newline="", encoding="utf-8") as f:
             writer = csv.DictWriter(f, self.header)
-            writer.writeheader()
+            if self.header:
+                writer.writeheader()
             writer.writerows(self.rows)
 
     def append(self, row: dict[str, Any]) -> None:
@@ -62,5 +99,37 @@ class EpisodeCsv:
             self.header += new
             self._rewrite()
             return
-        with self.path.open("a", newline="") as f:
+        with self.path.open("a", newline="", encoding="utf-8") as f:
             csv.DictWriter(f, self.header).writerow(row)
+
+
+class RunLog:
+    """``train.csv``, ``eval.csv`` and ``tb/`` of one run folder.
+
+    Args:
+        out: the run folder.
+        keep_until: resuming after this many episodes (None: a fresh run).
+        purge_step: TensorBoard events from this x value on are dropped (resume).
+    """
+
+    def __init__(self, out: Path, keep_until: int | None, purge_step: int | None) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.csvs = {name: EpisodeCsv(out / name, keep_until) for name in (TRAIN_CSV, EVAL_CSV)}
+        self.tb = SummaryWriter(str(out / TB_DIR), purge_step=purge_step)
+
+    def write(self, name: str, row: dict[str, Any], x: int) -> None:
+        """Append ``row`` to the CSV ``name`` and its numbers to TensorBoard at ``x``."""
+        self.csvs[name].append(row)
+        tag = Path(name).stem
+        for key, value in row.items():
+            if key not in ("episode", "step") and isinstance(value, (int, float)):
+                self.tb.add_scalar(f"{tag}/{key}", value, x)
+
+    def scalar(self, tag: str, value: float, x: int) -> None:
+        """One TensorBoard scalar outside the CSVs (training losses)."""
+        self.tb.add_scalar(tag, value, x)
+
+    def close(self) -> None:
+        """Flush TensorBoard."""
+        self.tb.close()

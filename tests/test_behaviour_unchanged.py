@@ -1,0 +1,31 @@
+"""Behaviour unchanged: every committed held-out evaluation flies the same again.
+
+``results/evaluation/<method>.json`` holds each method's 100 held-out scenarios as
+they were flown when the result was committed. Refactoring must not change a single
+number: here scenario 0 of each is flown again and compared field by field (the full
+100-scenario check is the command in the README's "Results").
+"""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from skytwin.evaluate import evaluate
+
+RESULTS = sorted((Path(__file__).parents[1] / "results" / "evaluation").glob("*.json"))
+
+
+@pytest.mark.parametrize("path", RESULTS, ids=[p.stem for p in RESULTS])
+def test_scenario_0_flies_as_committed(path: Path):
+    saved = json.loads(path.read_text(encoding="utf-8"))
+    now = evaluate(saved["method"], indices=[0], workers=1, lower_bound=False)
+    assert now["shield"] == saved.get("shield", now["shield"])  # older files lack it
+    flown, committed = now["scenarios"][0], saved["scenarios"][0]
+    assert {k: committed[k] for k in flown} == flown
+
+
+def test_there_is_a_committed_result_per_method_with_a_shipped_policy():
+    from skytwin.methods import LEARNED
+
+    assert {p.stem for p in RESULTS} >= set(LEARNED)
