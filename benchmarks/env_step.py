@@ -10,7 +10,12 @@ episode) are timed apart. Run on one core:
 observation build and reward terms; cumulative microseconds per step under cProfile,
 which inflates every number but keeps the proportions roughly).
 
-The last line printed is a JSON object with "steps_per_s".
+``--scene FILE`` also times a scenario file (``skytwin scene``; for example the shipped
+real city ``skytwin/data/scenes/helsinki.json``, hundreds of buildings): every reset
+flies that city again. Both rows come from one run, side by side.
+
+The last line printed is a JSON object with "steps_per_s" (the default scenario) and,
+with ``--scene``, "scene_file" (the same figures on the file).
 """
 
 from __future__ import annotations
@@ -25,14 +30,20 @@ import numpy as np
 from skytwin.env.lawn import LawnEnv
 
 
-def run(steps: int, shield: str, seed: int) -> dict:
-    env = LawnEnv(shield=shield)
+def run(steps: int, shield: str, seed: int, scene_path: str | None = None) -> dict:
+    options, env = None, LawnEnv(shield=shield)
+    if scene_path:
+        from skytwin.scenes.file import load_scene_file
+
+        scene_file = load_scene_file(scene_path)
+        env = LawnEnv(shield=shield, config=scene_file.config())
+        options = {"scene": scene_file.scene()}
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, 3)).astype(np.float32)
     step_s = reset_s = 0.0
     resets = 1
     t0 = time.perf_counter()
-    env.reset(seed=seed)
+    env.reset(seed=seed, options=options)
     reset_s += time.perf_counter() - t0
     for i in range(steps):
         t0 = time.perf_counter()
@@ -40,10 +51,12 @@ def run(steps: int, shield: str, seed: int) -> dict:
         t1 = time.perf_counter()
         step_s += t1 - t0
         if terminated or truncated:
-            env.reset()
+            env.reset(options=options)
             reset_s += time.perf_counter() - t1
             resets += 1
     return {
+        "scene": scene_path or "generated default",
+        "buildings_boxes": int(len(env.unwrapped.sim.scene.box_min_m)),
         "steps": steps,
         "shield": shield,
         "steps_per_s": steps / step_s,
@@ -85,12 +98,16 @@ def main() -> None:
     parser.add_argument("--shield", default="twin")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", action="store_true", help="print a time breakdown first")
+    parser.add_argument("--scene", help="also time this scenario file")
     args = parser.parse_args()
     if args.profile:
         print(
             json.dumps({"profile (cProfile-inflated)": profile(args.steps, args.shield, args.seed)})
         )
-    print(json.dumps(run(args.steps, args.shield, args.seed)))
+    result = run(args.steps, args.shield, args.seed)
+    if args.scene:
+        result["scene_file"] = run(args.steps, args.shield, args.seed, args.scene)
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":

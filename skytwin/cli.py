@@ -74,6 +74,9 @@ _LEARNED_HELP = "learned method (skytwin.methods): " + help_text(("learned",))
 _CONFIG_HELP = "TOML config file (default: the paper's values)"
 _SET_HELP = "override one config value, section.field=value (repeatable)"
 _SET_OPTION = typer.Option(None, "--set", help=_SET_HELP)
+_SCENES_OPTION = typer.Option(
+    None, "--scenes", help="fly scenario files instead: files, folders or shipped names"
+)
 _SHIELD_HELP = "fly with this shield mode instead of the method's: twin, snapshot, strict"
 
 
@@ -222,6 +225,8 @@ def evaluate(
     backend: str = typer.Option("local", help="local (process pool) or ray"),
     address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
     shield: str = typer.Option(None, help=_SHIELD_HELP),
+    scenes: list[str] = _SCENES_OPTION,
+    gu_seeds: str = typer.Option(None, help="with --scenes: GU draws A:B over each city"),
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -238,12 +243,23 @@ def evaluate(
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
     base = _config(config, sets)
+    if gu_seeds and not scenes:
+        fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
+    files = _scene_paths(scenes) if scenes else None
     try:
         if json_path:
             prepare_file(json_path)
-        indices = parse_seeds(seeds)
         cfg = scenario_config(base, users, buildings, obstacle_ratio, data_mbit)
-        result = run_evaluation(m, cfg, indices, policy, workers, lower_bound, backend, address)
+        if scenes:
+            from skytwin.evaluate import evaluate_files
+
+            draws = parse_seeds(gu_seeds, "--gu-seeds") if gu_seeds else None
+            args = (policy, workers, lower_bound, backend, address)
+            result = evaluate_files(m, files, cfg, draws, *args)
+        else:
+            indices = parse_seeds(seeds)
+            args = (policy, workers, lower_bound, backend, address)
+            result = run_evaluation(m, cfg, indices, *args)
     except (MethodError, SceneGenerationError, ConfigError, ValueError, RuntimeError) as err:
         fail(str(err))
     if per_scenario:
@@ -257,6 +273,27 @@ def evaluate(
             fail(str(err))
 
 
+def _scene_paths(items: list[str]) -> list[str]:
+    """Scenario files of --scenes: files, every *.json of a folder, shipped names."""
+    from pathlib import Path
+
+    from skytwin.scenes.file import SceneFileError, resolve
+
+    out: list[str] = []
+    for item in items:
+        if Path(item).is_dir():
+            found = sorted(str(p) for p in Path(item).glob("*.json"))
+            if not found:
+                fail(f"--scenes {item!r}: the folder holds no .json scenario file")
+            out += found
+            continue
+        try:
+            out.append(str(resolve(item)))
+        except SceneFileError as err:
+            fail(str(err))
+    return out
+
+
 @app.command()
 def mission(
     method: str = typer.Option(DEFAULT_MISSION_METHOD, help=_METHOD_HELP),
@@ -265,6 +302,7 @@ def mission(
     animate: bool = typer.Option(False, help="also write mission.gif"),
     policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
     shield: str = typer.Option(None, help=_SHIELD_HELP),
+    scene: str = typer.Option(None, help="fly this scenario file (or shipped scene) instead"),
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -277,13 +315,175 @@ def mission(
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
     cfg = _config(config, sets)
+    scene_file = _scene_file(scene, cfg)
     _out_dir(out)
     try:
-        result = run_mission(m, seed, out, animate, policy, cfg=cfg)
+        result = run_mission(m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file)
     except (MethodError, SceneGenerationError, OutputPathError, ValueError) as err:
         fail(str(err))
     typer.echo(result["summary"])
     typer.echo(f"wrote {', '.join(result['files'])} in {out}")
+
+
+scene_app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Scenario files: export a generated city, draw one, import real footprints.",
+)
+app.add_typer(scene_app, name="scene")
+
+
+def _scene_file(name: str | None, cfg=None):
+    """The scenario file ``name`` (a path or a shipped scene), or exit 2; None: None."""
+    from skytwin.scenes.file import SceneFileError, load_scene_file
+
+    if name is None:
+        return None
+    try:
+        return load_scene_file(name, cfg)
+    except SceneFileError as err:
+        fail(str(err))
+
+
+def _out_file(path: str):
+    from skytwin.outputs import OutputPathError, prepare_file
+
+    try:
+        return prepare_file(path)
+    except OutputPathError as err:
+        fail(str(err))
+
+
+@scene_app.command("export")
+def scene_export(
+    seed: int = typer.Option(..., help="generator seed (held-out city i: 10**6 + i)"),
+    out: str = typer.Option(..., help="scenario file to write (.json)"),
+    users: int = typer.Option(None, help="GUs K (default 10)"),
+    buildings: int = typer.Option(None, help="number of buildings (default 8)"),
+    obstacle_ratio: float = typer.Option(None, help="building volume ratio instead"),
+    data_mbit: float = typer.Option(None, help="data per GU [Mbit] (default 10)"),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
+) -> None:
+    """Write the generator's city and GUs of --seed as a scenario file."""
+    from skytwin.evaluate import scenario_config
+    from skytwin.scenes.file import export_generated, save_scene_file
+    from skytwin.world.city import SceneGenerationError
+
+    base = _config(config, sets)
+    path = _out_file(out)
+    try:
+        cfg = scenario_config(base, users, buildings, obstacle_ratio, data_mbit)
+        scene_file = export_generated(cfg, seed)
+    except (SceneGenerationError, ValueError) as err:
+        fail(str(err))
+    save_scene_file(scene_file, path)
+    typer.echo(
+        f"wrote {path}: {len(scene_file.buildings)} buildings, {len(scene_file.users_m)} GUs"
+    )
+
+
+@scene_app.command("show")
+def scene_show(
+    file: str = typer.Argument(..., help="scenario file or shipped scene name"),
+    out: str = typer.Option(None, help="picture to write (default: <name>.png here)"),
+) -> None:
+    """Draw a scenario file (top view, heights, GUs, BS, start) and print its summary."""
+    from pathlib import Path
+
+    from skytwin.scenes.plot_scene import plot_scene, summary
+
+    scene_file = _scene_file(file)
+    path = _out_file(out or f"{Path(scene_file.path).stem}.png")
+    typer.echo(summary(scene_file))
+    typer.echo(f"wrote {plot_scene(scene_file, path)}")
+
+
+_ORIGIN_HELP = "window's lower-left corner X Y [m, local frame] (default: centred)"
+
+
+def _import(kind: str, file: str, out: str, opts: dict, cfg) -> None:
+    """Import footprints of ``kind`` (geojson or osm) into scenario file ``out``."""
+    from pathlib import Path
+
+    from skytwin.scenes.file import SceneFileError, save_scene_file
+    from skytwin.scenes.geojson import ImportOptions, import_features, read_geojson
+    from skytwin.scenes.plot_scene import summary
+
+    path = _out_file(out)
+    try:
+        if kind == "osm":
+            from skytwin.scenes.osm import ATTRIBUTION, read_osm_buildings
+
+            features = read_osm_buildings(file)
+            opts["attribution"] = opts.get("attribution") or ATTRIBUTION
+        else:
+            features = read_geojson(file)
+        options = ImportOptions(**{k: v for k, v in opts.items() if v is not None})
+        source = {"kind": kind, "file": Path(file).name}
+        scene_file = import_features(features, cfg, options, source)
+    except (SceneFileError, ValueError) as err:
+        fail(str(err))
+    save_scene_file(scene_file, path)
+    typer.echo(summary(scene_file))
+    typer.echo(f"wrote {path}")
+
+
+def _import_options(origin, size, crs, reference, users, gu_seed, attribution, cell_m) -> dict:
+    if users is not None and users < 1:
+        fail(f"--users must be at least 1, got {users}")
+    if cell_m is not None and cell_m <= 0:
+        fail(f"--cell-m must be > 0, got {cell_m}")
+    return {
+        "origin": tuple(origin) if origin else None,
+        "size": tuple(size),
+        "crs": crs,
+        "reference": tuple(reference) if reference else None,
+        "n_users": users,
+        "gu_seed": gu_seed,
+        "attribution": attribution,
+        "footprint_cell_m": cell_m,
+    }
+
+
+@scene_app.command("import-geojson")
+def scene_import_geojson(
+    file: str = typer.Argument(..., help="GeoJSON file of building footprints (and points)"),
+    out: str = typer.Option(..., help="scenario file to write (.json)"),
+    origin: tuple[float, float] = typer.Option(None, help=_ORIGIN_HELP),
+    size: tuple[float, float] = typer.Option((1000.0, 1000.0), help="window W H [m]"),
+    crs: str = typer.Option("auto", help="auto, lonlat (projected with pyproj) or metric"),
+    reference: tuple[float, float] = typer.Option(None, help="LON LAT of the local frame"),
+    users: int = typer.Option(None, help="GUs to draw if the file has none (default 10)"),
+    gu_seed: int = typer.Option(0, help="seed of the GU draw"),
+    attribution: str = typer.Option(None, help="attribution the data's licence asks for"),
+    cell_m: float = typer.Option(None, help="footprint cell [m] (default: the grid cell)"),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
+) -> None:
+    """Make a scenario file from GeoJSON building footprints."""
+    cfg = _config(config, sets)
+    opts = _import_options(origin, size, crs, reference, users, gu_seed, attribution, cell_m)
+    _import("geojson", file, out, opts, cfg)
+
+
+@scene_app.command("import-osm")
+def scene_import_osm(
+    file: str = typer.Argument(..., help="OpenStreetMap extract (.osm.pbf or .osm)"),
+    out: str = typer.Option(..., help="scenario file to write (.json)"),
+    origin: tuple[float, float] = typer.Option(None, help=_ORIGIN_HELP),
+    size: tuple[float, float] = typer.Option((1000.0, 1000.0), help="window W H [m]"),
+    reference: tuple[float, float] = typer.Option(None, help="LON LAT of the local frame"),
+    users: int = typer.Option(None, help="GUs to draw (default 10)"),
+    gu_seed: int = typer.Option(0, help="seed of the GU draw"),
+    cell_m: float = typer.Option(None, help="footprint cell [m] (default: the grid cell)"),
+    config: str = typer.Option(None, help=_CONFIG_HELP),
+    sets: list[str] = _SET_OPTION,
+) -> None:
+    """Make a scenario file from the buildings of an OSM extract (needs skytwin[osm])."""
+    cfg = _config(config, sets)
+    opts = _import_options(origin, size, "lonlat", reference, users, gu_seed, None, cell_m)
+    _import("osm", file, out, opts, cfg)
 
 
 def _experiments():
@@ -344,18 +544,26 @@ def figure(
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
     showcase: str = typer.Option("dt-td3", help="method the state and trajectory figures fly"),
+    scene: str = typer.Option(None, help="trajectory: fly this scenario file instead"),
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
     cfg = _config(config, sets)
+    scene_file = _scene_file(scene, cfg)
     _out_dir(out)
     registry = _experiments()
     try:
         key = registry.canonical(name)
     except KeyError as err:
         fail(str(err.args[0]))
+    if scene_file is not None and key != "trajectory":
+        fail(f"--scene flies the trajectory figure only, not {key}")
     budget = _budget(scenarios, points, backend, workers, address, models, logs, methods, showcase)
+    if scene_file is not None:
+        import dataclasses
+
+        budget = dataclasses.replace(budget, scene=scene_file.path)
     made = _guard(registry.make_figure, key, cfg, out=out, budget=budget)
     typer.echo(f"{key}: wrote {made['png']} and its CSV in {made['seconds']:.0f} s")
 

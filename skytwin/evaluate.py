@@ -38,7 +38,7 @@ HELDOUT_SEED_BASE = EVALUATION_SEED_BASE
 """The evaluation split of :mod:`skytwin.seeds` (the name this module always used)."""
 
 
-def parse_seeds(text: str) -> range:
+def parse_seeds(text: str, option: str = "--seeds") -> range:
     """``"A:B"`` -> range(A, B) of scenario indices (``"7"`` means 7:8).
 
     Raises:
@@ -48,9 +48,9 @@ def parse_seeds(text: str) -> range:
     try:
         lo, hi = (int(parts[0]), int(parts[0]) + 1) if len(parts) == 1 else map(int, parts)
     except ValueError:
-        raise ValueError(f"--seeds {text!r} must be A:B with integers 0 <= A < B") from None
+        raise ValueError(f"{option} {text!r} must be A:B with integers 0 <= A < B") from None
     if len(parts) > 2 or not 0 <= lo < hi:
-        raise ValueError(f"--seeds {text!r} must be A:B with integers 0 <= A < B")
+        raise ValueError(f"{option} {text!r} must be A:B with integers 0 <= A < B")
     return range(lo, hi)
 
 
@@ -62,16 +62,30 @@ class _Flyer:
         self.env = make_env(method, cfg)
         self.policy = load_policy(method, cfg, policy_path)
 
-    def __call__(self, index: int) -> dict:
-        seed = HELDOUT_SEED_BASE + index
-        scene = scene_from_seed(self.cfg, seed)
-        row = {"scenario": index, "seed": seed}
-        row.update(fly(self.env, self.policy, scene, seed=seed))
+    def __call__(self, task: int | tuple) -> dict:
+        if isinstance(task, tuple):  # a scenario file, its own GUs or a GU draw
+            scene, row = _file_scene(self.cfg, *task)
+        else:
+            scene, row = scene_from_seed(self.cfg, HELDOUT_SEED_BASE + task), {"scenario": task}
+            row["seed"] = HELDOUT_SEED_BASE + task
+        row.update(fly(self.env, self.policy, scene, seed=row["seed"]))
         if self.bound:
             from skytwin.planning import mission_time_lower_bound_s
 
             row["lower_bound_s"] = float(mission_time_lower_bound_s(scene, self.cfg))
         return row
+
+
+def _file_scene(cfg: Config, path: str, gu_seed: int | None) -> tuple:
+    """The scene of a scenario file (GUs drawn with ``gu_seed`` unless None), its row."""
+    from skytwin.scenes.file import draw_users, load_scene_file
+
+    scene_file = load_scene_file(path, cfg)
+    if gu_seed is not None:
+        scene_file = draw_users(scene_file, cfg, len(scene_file.users_m), gu_seed)
+    seed = scene_file.seed if gu_seed is None else gu_seed
+    row = {"scenario": Path(path).stem, "file": str(path), "gu_seed": gu_seed, "seed": seed}
+    return scene_file.scene(), row
 
 
 _FLYERS: dict[str, _Flyer] = {}
@@ -180,6 +194,57 @@ def evaluate(
         "method": method.name,
         "shield": method.shield,
         "policy": path,
+        "config": to_dict(cfg),
+        "aggregate": aggregate(rows),
+        "scenarios": rows,
+    }
+
+
+def evaluate_files(
+    method: str | Method,
+    paths: Sequence[str | Path],
+    cfg: Config | None = None,
+    gu_seeds: Sequence[int] | None = None,
+    policy_path: str | Path | None = None,
+    workers: int | None = None,
+    lower_bound: bool | None = None,
+    backend: str = "local",
+    address: str | None = None,
+) -> dict:
+    """Fly ``method`` on scenario files: each once, or once per GU seed of ``gu_seeds``.
+
+    A file's flight is seeded with its generator seed (0 for an imported city); a GU
+    draw with its GU seed (the GUs of ``skytwin.scenes.file.draw_users``, as many as
+    the file has). ``cfg`` gives everything the files do not (radio, slots, ...).
+
+    Returns:
+        As :func:`evaluate`, with ``files`` and ``gu_seeds``; each row names its
+        ``file`` and ``gu_seed``.
+
+    Raises:
+        SceneFileError: a file is missing or invalid; MethodError as :func:`evaluate`
+            (also a learned method on an area it was not trained on).
+    """
+    from skytwin.scenes.file import load_scene_file
+
+    method = get_method(method) if isinstance(method, str) else method
+    cfg = cfg or Config()
+    path = str(policy_path or method.default_policy_path) if method.learned else None
+    draws = list(gu_seeds) if gu_seeds is not None else [None]
+    jobs = []
+    for file in paths:
+        file_cfg = load_scene_file(file, cfg).config(cfg)
+        load_policy(method, file_cfg, path)  # fail fast: a missing policy, another area
+        tree = to_dict(file_cfg)
+        bound = (not method.learned) if lower_bound is None else lower_bound
+        jobs += [(method.name, method.shield, tree, path, bound, (str(file), s)) for s in draws]
+    rows = run_tasks(_fly_scenario, jobs, backend, workers, address)
+    return {
+        "method": method.name,
+        "shield": method.shield,
+        "policy": path,
+        "files": [str(p) for p in paths],
+        "gu_seeds": None if gu_seeds is None else draws,
         "config": to_dict(cfg),
         "aggregate": aggregate(rows),
         "scenarios": rows,

@@ -342,13 +342,46 @@ def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> 
         path: policy file for a learned method; default ``models/<name>.pt``.
 
     Raises:
-        MethodError: the policy file is missing or unusable, or the planners are absent.
+        MethodError: the policy file is missing or unusable, the planners are absent, or
+            the scenario's area is not the one the policy was trained on.
     """
     if method.kind == "scripted":
         return ConstantPolicy(method.action)
     if not method.learned:
         return _make_planner(method, cfg)
-    return load_agent_policy(Path(path) if path else method.default_policy_path)
+    policy = load_agent_policy(Path(path) if path else method.default_policy_path)
+    check_trained_area(method, policy.meta, cfg)
+    return policy
+
+
+AREA_FIELDS = ("size_x_m", "size_y_m", "height_m", "grid_m", "grid_n")
+
+
+def check_trained_area(method: Method, meta: dict, cfg: Config) -> None:
+    """A learned policy flies only the area and grid it was trained on.
+
+    Its state (maps on the grid, positions scaled by the area) would mean something
+    else on another area; the planners fly any area.
+
+    Raises:
+        MethodError: naming both areas and what to do instead.
+    """
+    trained = (meta.get("config") or {}).get("area") or dataclasses.asdict(Config().area)
+    now = dataclasses.asdict(cfg.area)
+    if all(float(trained[k]) == float(now[k]) for k in AREA_FIELDS):
+        return
+
+    def text(a: dict) -> str:
+        return (
+            f"{a['size_x_m']:g} x {a['size_y_m']:g} x {a['height_m']:g} m on a "
+            f"{a['grid_m']:g} x {a['grid_n']:g} grid"
+        )
+
+    raise MethodError(
+        f"method {method.name!r} was trained on a {text(trained)}; this scenario's area is "
+        f"{text(now)}, where its state would mean something else. Fly a planner, or import "
+        f"a window of the trained size (skytwin scene import-geojson --size)"
+    )
 
 
 def _make_planner(method: Method, cfg: Config) -> Policy:

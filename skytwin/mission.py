@@ -75,8 +75,10 @@ def mission_record(
     )
 
 
-def summary_line(method: str, seed: int, metrics: dict) -> str:
+def summary_line(method: str, seed: int | str, metrics: dict) -> str:
     """One line: outcome, time, served GUs, averted collisions, crashes, path, counts.
+
+    ``seed``: the city index, or the name of the scenario file flown.
 
     The counts are the substitutions (by reason) and clamps, where the env reports them.
     """
@@ -86,7 +88,8 @@ def summary_line(method: str, seed: int, metrics: dict) -> str:
         f"in {time:.1f} s ({metrics['slots']} slots)" if time else f"after {metrics['slots']} slots"
     )
     return (
-        f"{method} mission on city {seed}: {outcome} {time_text}; "
+        f"{method} mission on {f'city {seed}' if isinstance(seed, int) else seed}: "
+        f"{outcome} {time_text}; "
         f"GUs served {metrics['gus_served']}, averted collisions {metrics['averted_collisions']}, "
         f"crashes {metrics['crashes']}, path {metrics['path_length_m']:.0f} m"
         + _counts_text(metrics)
@@ -126,6 +129,7 @@ def run_mission(
     animate: bool = False,
     policy_path: str | Path | None = None,
     cfg: Config | None = None,
+    scene_file: Any = None,
 ) -> dict:
     """Fly one deterministic mission and write its pictures and ``metrics.json``.
 
@@ -136,6 +140,8 @@ def run_mission(
         animate: also write ``mission.gif``.
         policy_path: policy file (default ``models/<method>.pt``).
         cfg: scenario config (default the paper's).
+        scene_file: a ``skytwin.scenes.file.SceneFile`` to fly instead of city ``seed``
+            (its area, BS, start, GUs and buildings; the flight seeded with its seed).
 
     Returns:
         The content of ``metrics.json``.
@@ -147,17 +153,24 @@ def run_mission(
     method = get_method(method) if isinstance(method, str) else method
     cfg = cfg or Config()
     out = prepare_dir(out)
-    scene = scene_from_seed(cfg, MISSION_SEED_BASE + seed)
+    if scene_file is None:
+        scene_seed, where = MISSION_SEED_BASE + seed, f"city {seed}"
+        scene = scene_from_seed(cfg, scene_seed)
+    else:
+        cfg, scene, scene_seed = scene_file.config(cfg), scene_file.scene(), scene_file.seed
+        where = Path(scene_file.path or "scene").stem
     policy = load_policy(method, cfg, policy_path)
     env = make_env(method, cfg)
     recorder = _Recorder(animate)
-    metrics = fly(env, policy, scene, seed=MISSION_SEED_BASE + seed, on_step=recorder)
+    metrics = fly(env, policy, scene, seed=scene_seed, on_step=recorder)
     rec = mission_record(env, metrics, recorder.frames, recorder.served_slot)
-    title = f"{method.name}, city {seed}: " + (
-        "completed" if metrics["completed"] else "not completed"
-    )
+    title = f"{method.name}, {where}: " + ("completed" if metrics["completed"] else "not completed")
     files = _draw(rec, out, title, animate)
     result = _result(method, seed, rec, metrics, files + ["metrics.json"], policy_path)
+    result["scene_seed"] = scene_seed
+    if scene_file is not None:
+        result |= {"seed": None, "scene_file": scene_file.path, "source": scene_file.source}
+        result["summary"] = summary_line(method.name, where, metrics)
     result["config"] = to_dict(method.config(cfg))
     write_text(out / "metrics.json", json.dumps(result, indent=2) + "\n", option="--out")
     return result

@@ -82,6 +82,7 @@ class Budget:
         policies: policy file per learned method (default ``models/<name>.pt``).
         train_dir: folder of the per-episode training logs ``<method>.csv``.
         showcase: the method flown for the state and trajectory figures.
+        scene: a scenario file the trajectory figure flies instead of held-out cities.
     """
 
     scenarios: int = 50
@@ -94,6 +95,7 @@ class Budget:
     policies: dict[str, str] = field(default_factory=dict)
     train_dir: Path = TRAIN_DIR
     showcase: str = "dt-td3"
+    scene: str | None = None
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:

@@ -33,6 +33,8 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     from skytwin.world.city import scene_from_seed
 
     budget = budget or Budget()
+    if budget.scene:
+        return _run_file(cfg or Config(), out, budget)
     env, policy, cfg = showcase_flyer(cfg or Config(), budget)
     best = None
     for tried in range(1, min(TRIES, budget.scenarios) + 1):
@@ -47,6 +49,28 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
         if metrics["completed"]:
             break
     results = {**best, "tried": tried, "method": budget.showcase}
+    out = out_dir(out)
+    write_csv(_trail_rows(results), out / f"{NAME}.csv")
+    write_csv(_scene_rows(results["record"]), out / f"{NAME}_scene.csv")
+    return results
+
+
+def _run_file(cfg: Config, out, budget: Budget) -> dict:
+    """The showcase method's one flight over ``budget.scene`` (a scenario file)."""
+    from skytwin.mission import mission_record
+    from skytwin.rollout import fly
+    from skytwin.scenes.file import load_scene_file
+
+    scene_file = load_scene_file(budget.scene, cfg)
+    env, policy, cfg = showcase_flyer(scene_file.config(cfg), budget)
+    metrics = fly(env, policy, scene_file.scene(), seed=scene_file.seed)
+    results = {
+        "scenario": Path(scene_file.path).stem,
+        "metrics": metrics,
+        "record": mission_record(env, metrics),
+        "tried": 1,
+        "method": budget.showcase,
+    }
     out = out_dir(out)
     write_csv(_trail_rows(results), out / f"{NAME}.csv")
     write_csv(_scene_rows(results["record"]), out / f"{NAME}_scene.csv")
@@ -104,11 +128,13 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
         if m["completed"]
         else (
             f"NOT completed, {m['gus_served']}/{len(results['record'].served)} GUs served "
-            f"(none of {results['tried']} held-out scenario"
+            f"(none of {results['tried']} scenario"
             f"{'s' if results['tried'] != 1 else ''} completed)"
         )
     )
-    title = f"{results['method']}, held-out scenario {results['scenario']}: {outcome}"
+    where = results["scenario"]
+    where = f"held-out scenario {where}" if isinstance(where, int) else f"scene {where}"
+    title = f"{results['method']}, {where}: {outcome}"
     views = [
         plot_trajectory_2d(results["record"], out / f"{NAME}_2d.png", title=title),
         plot_trajectory_3d(results["record"], out / f"{NAME}_3d.png", title=title),

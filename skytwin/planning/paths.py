@@ -22,11 +22,34 @@ from skytwin.config import AreaConfig
 
 
 def height_boxes(height_m: np.ndarray, area: AreaConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Merge the cells of equal positive height into boxes.
+    """Merge the cells of equal positive height of the state grid into boxes.
 
     Args:
         height_m: (m, n) cell heights [m] (0 = free).
         area: the grid geometry.
+
+    Returns:
+        ``(box_min_m, box_max_m)``, each (B, 3) [m]; z runs from 0 to the height.
+    """
+    return merge_cells(height_m, area.cell_x_m, area.cell_y_m)
+
+
+def merge_cells(
+    height_m: np.ndarray,
+    cell_x_m: float,
+    cell_y_m: float,
+    origin_m: tuple[float, float] = (0.0, 0.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Merge the cells of equal positive height of a grid into few boxes (exact union).
+
+    Runs of equal height along each row, then equal runs of consecutive rows.
+
+    Args:
+        height_m: (m, n) cell heights [m] (0 = free); cell [ix, iy] covers
+            ``origin + [ix, ix + 1) * cell_x`` by ``origin + [iy, iy + 1) * cell_y``.
+        cell_x_m: cell side along x [m].
+        cell_y_m: cell side along y [m].
+        origin_m: the lower-left corner of cell [0, 0] [m].
 
     Returns:
         ``(box_min_m, box_max_m)``, each (B, 3) [m]; z runs from 0 to the height.
@@ -43,10 +66,10 @@ def height_boxes(height_m: np.ndarray, area: AreaConfig) -> tuple[np.ndarray, np
         for key in row:
             runs.setdefault(key, [ix, ix])[1] = ix + 1
     boxes += [(ix0, ix1, k[0], k[1], k[2]) for k, (ix0, ix1) in runs.items()]
-    cx, cy = area.cell_x_m, area.cell_y_m
+    ox, oy = origin_m
     arr = np.array(boxes, dtype=float).reshape(-1, 5)
-    lo = np.column_stack((arr[:, 0] * cx, arr[:, 2] * cy, np.zeros(len(arr))))
-    hi = np.column_stack((arr[:, 1] * cx, arr[:, 3] * cy, arr[:, 4]))
+    lo = np.column_stack((ox + arr[:, 0] * cell_x_m, oy + arr[:, 2] * cell_y_m, np.zeros(len(arr))))
+    hi = np.column_stack((ox + arr[:, 1] * cell_x_m, oy + arr[:, 3] * cell_y_m, arr[:, 4]))
     return lo, hi
 
 

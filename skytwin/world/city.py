@@ -265,8 +265,8 @@ def _free_of_buildings(xy: np.ndarray, lo: np.ndarray, hi: np.ndarray, clear_m: 
     return np.all(_clear(_rect_gap_m(xy[:, None], xy[:, None], lo[None], hi[None]), clear_m), 1)
 
 
-def _place_users(cfg: Config, lo: np.ndarray, hi: np.ndarray, rng: np.random.Generator):
-    """(K, 3) GU positions [m] on the ground, kept clear of the edge and the footprints."""
+def place_users(cfg: Config, lo: np.ndarray, hi: np.ndarray, rng: np.random.Generator):
+    """(K, 3) GU positions [m] on the ground, clear of the edge and of footprints lo..hi (B, 2)."""
     c, a, k = cfg.city, cfg.area, cfg.mission.n_users
     edge = c.gu_edge_clearance_m
     if 2 * edge >= min(a.size_x_m, a.size_y_m):
@@ -309,7 +309,7 @@ def generate_scene(cfg: Config, rng: np.random.Generator, seed: int | None = Non
         heights = _buildings_by_count(placer, cfg.city.n_buildings)
     else:
         heights = _buildings_by_ratio(placer, cfg.city.obstacle_ratio)
-    users = _place_users(cfg, placer.lo, placer.hi, rng)
+    users = place_users(cfg, placer.lo, placer.hi, rng)
     box_min = np.column_stack([placer.lo, np.zeros(len(heights))])
     box_max = np.column_stack([placer.hi, heights])
     return Scene(box_min_m=box_min, box_max_m=box_max, users_m=users, seed=seed)
