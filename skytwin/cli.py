@@ -345,11 +345,12 @@ def _scene_file(name: str | None, cfg=None):
         fail(str(err))
 
 
-def _out_file(path: str):
+def _out_file(path: str, new: bool = True):
+    """File ``path`` of --out, checked now (``new``: it must not exist), or exit 2."""
     from skytwin.outputs import OutputPathError, prepare_file
 
     try:
-        return prepare_file(path)
+        return prepare_file(path, "--out", new)
     except OutputPathError as err:
         fail(str(err))
 
@@ -394,7 +395,7 @@ def scene_show(
     from skytwin.scenes.plot_scene import plot_scene, summary
 
     scene_file = _scene_file(file)
-    path = _out_file(out or f"{Path(scene_file.path).stem}.png")
+    path = _out_file(out or f"{Path(scene_file.path).stem}.png", new=False)
     typer.echo(summary(scene_file))
     typer.echo(f"wrote {plot_scene(scene_file, path)}")
 

@@ -33,11 +33,19 @@ def prepare_dir(path: str | Path, option: str = "--out") -> Path:
     return path
 
 
-def prepare_file(path: str | Path, option: str = "--json") -> Path:
-    """Check that file ``path`` can be written later: not a folder, its folder created."""
+def prepare_file(path: str | Path, option: str = "--json", new: bool = False) -> Path:
+    """Check that file ``path`` can be written later: not a folder, its folder created.
+
+    ``new``: the file must not exist yet (it would be overwritten).
+    """
     path = Path(path)
     if path.is_dir():
         raise OutputPathError(f"{option} {str(path)!r} is a folder; give a file name")
+    if new and path.exists():
+        raise OutputPathError(
+            f"{option} {str(path)!r} is an existing file; it is not overwritten: choose "
+            "another name or delete it"
+        )
     prepare_dir(path.parent, option=f"{option} folder")
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputPathError(f"{option} {str(path)!r} exists and is not writable")

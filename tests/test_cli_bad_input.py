@@ -13,7 +13,11 @@ COMMANDS = {
     "mission": ["mission", "--method", "scripted"],
     "figure": ["figure", "sa_convergence"],
     "reproduce": ["reproduce", "--only", "sa_convergence"],
+    "scene-export": ["scene", "export", "--seed", "0", "--out", "{tmp}/new.json"],
+    "scene-import": ["scene", "import-geojson", "--out", "{tmp}/new.json", "{tmp}/ok.geojson"],
+    "scene-show": ["scene", "show", "--out", "{tmp}/new.png"],
 }
+CONFIG_COMMANDS = [cmd for cmd in COMMANDS if cmd != "scene-show"]
 CONFIG_CASES = {  # class -> (extra arguments, message)
     "missing config": (["--config", "{tmp}/missing.toml"], "cannot read it"),
     "config not TOML": (["--config", "{tmp}/bad.toml"], "not valid TOML"),
@@ -23,9 +27,15 @@ CONFIG_CASES = {  # class -> (extra arguments, message)
     "override without =": (["--set", "uav.v_max_mps"], "expected section.field=value"),
     "override out of range": (["--set", "uav.v_max_mps=-3"], "out of range"),
 }
-OUT_OPTION = {"train": "--out", "mission": "--out", "figure": "--out", "reproduce": "--out"}
+OUT_OPTION = {
+    "train": "--out",
+    "mission": "--out",
+    "figure": "--out",
+    "reproduce": "--out",
+    "scene-export": "--out",
+}
 TABLE = [
-    *[(cmd, case, *CONFIG_CASES[case]) for cmd in COMMANDS for case in CONFIG_CASES],
+    *[(cmd, case, *CONFIG_CASES[case]) for cmd in CONFIG_COMMANDS for case in CONFIG_CASES],
     *[(cmd, "output is a file", [OUT_OPTION[cmd], "{tmp}/afile"], "file") for cmd in OUT_OPTION],
     ("evaluate", "output is a folder", ["--json", "{tmp}"], "is a folder"),
     ("evaluate", "output under a file", ["--json", "{tmp}/afile/x.json"], "existing file"),
@@ -54,6 +64,25 @@ TABLE = [
     ("train", "resume another config", ["--out", "{run}", "--resume", "--set",
      "uav.v_max_mps=30"], "config.uav.v_max_mps: 40.0 -> 30"),
     ("figure", "unknown figure", [], "unknown"),
+    ("scene-export", "impossible city", ["--buildings", "400"], "buildings"),
+    ("scene-show", "missing scene", ["{tmp}/none.json"], "no such file or shipped scene"),
+    ("scene-show", "unknown schema version", ["{tmp}/v9.json"], "unknown schema version 9"),
+    ("scene-show", "GU inside a building", ["{tmp}/gu_in.json"], "GU 0 at"),
+    ("scene-import", "missing file", ["{tmp}/none.geojson"], "no such file"),
+    ("scene-import", "not JSON", ["{tmp}/bad.toml"], "not readable JSON"),
+    ("scene-import", "unknown crs", ["--crs", "utm"], "crs 'utm'"),
+    ("scene-import", "empty window", ["--origin", "9000", "9000"],
+     "no building inside the window"),
+    ("scene-import", "output is a file", ["--out", "{tmp}/afile"], "file"),
+    ("mission", "bad scene file", ["--scene", "{tmp}/v9.json"], "unknown schema version 9"),
+    ("mission", "learned policy, other area", ["--method", "dt-td3-ego-mix", "--scene",
+     "{tmp}/small.json"], "was trained on a 1000 x 1000"),
+    ("evaluate", "GU seeds without scenes", ["--gu-seeds", "0:3"], "needs --scenes"),
+    ("evaluate", "missing scene", ["--scenes", "{tmp}/none.json"], "no such file"),
+    ("evaluate", "bad GU seeds", ["--scenes", "{tmp}/small.json", "--gu-seeds", "3:1"],
+     "--gu-seeds '3:1'"),
+    ("figure", "scene for another figure", ["--scene", "{tmp}/small.json"],
+     "trajectory figure only"),
 ]  # fmt: skip
 
 
@@ -67,6 +96,7 @@ def files(tmp_path_factory):
     (tmp / "broken").mkdir()
     (tmp / "broken" / "checkpoint.pt").write_bytes(b"\x80\x02truncated")
     (tmp / "empty").mkdir()
+    _scene_files(tmp)
     run = tmp / "run"
     args = ["train", "--method", "dt-td3-ego-safe", "--steps", "120", "--out", str(run)]
     result = RUNNER.invoke(app, [*args, "--learning-starts", "60", "--checkpoint-every", "1"])
@@ -74,15 +104,38 @@ def files(tmp_path_factory):
     return tmp, run
 
 
+def _scene_files(tmp):
+    import json
+
+    from skytwin.config import Config
+    from skytwin.scenes.file import export_generated, save_scene_file
+
+    doc = export_generated(Config(), 1).to_json()
+    (tmp / "v9.json").write_text(json.dumps(doc | {"version": 9}))
+    x0, y0, x1, y1 = doc["buildings"][0]["box_m"]
+    doc["users"][0]["position_m"] = [(x0 + x1) / 2, (y0 + y1) / 2]
+    (tmp / "gu_in.json").write_text(json.dumps(doc))
+    small = Config().override({"area.size_x_m": 800.0, "area.size_y_m": 800.0})
+    save_scene_file(export_generated(small, 1), tmp / "small.json")
+    ring = [[100, 100], [200, 100], [200, 180], [100, 100]]
+    feature = {"type": "Feature", "properties": {"height": 30},
+               "geometry": {"type": "Polygon", "coordinates": [ring]}}  # fmt: skip
+    (tmp / "ok.geojson").write_text(
+        json.dumps({"type": "FeatureCollection", "features": [feature]})
+    )
+
+
 def _args(cmd: str, extra: list[str], tmp, run) -> list[str]:
     base = list(COMMANDS[cmd])
     if cmd == "figure" and extra == []:
         base[1] = "no_such_figure"
+    if cmd == "scene-import" and extra and not extra[0].startswith("--"):
+        base.pop()  # the case's input file replaces the command's
     for option in ("--method", "--out"):  # the case's value replaces the command's
         if option in extra and option in base:
             i = base.index(option)
             del base[i : i + 2]
-    return base + [a.format(tmp=tmp, run=run) for a in extra]
+    return [a.format(tmp=tmp, run=run) for a in base + extra]
 
 
 @pytest.mark.parametrize(("cmd", "case", "extra", "message"), TABLE,
@@ -104,5 +157,5 @@ def test_bad_input_exits_2_with_one_line(files, cmd, case, extra, message):
 def test_table_covers_every_command_and_class():
     covered = {(cmd, case) for cmd, case, *_ in TABLE}
     assert {cmd for cmd, _ in covered} == set(COMMANDS)
-    assert all((cmd, case) in covered for cmd in COMMANDS for case in CONFIG_CASES)
+    assert all((cmd, case) in covered for cmd in CONFIG_COMMANDS for case in CONFIG_CASES)
     assert len(TABLE) >= 60
