@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import LineString, Point
 
 from skytwin.config import Config
 from skytwin.evaluate import HELDOUT_SEED_BASE, evaluate, evaluate_files

@@ -29,6 +29,8 @@ MODELS_DIR = models_dir()
 DENSE_DIR = EVALUATION_DIR / "dense"
 """The same held-out cities at obstacle ratio 0.10 (``--obstacle-ratio 0.1``)."""
 STRICT_DIR = EVALUATION_DIR / "strict"
+SCENES_DIR = EVALUATION_DIR / "scenes"
+"""``<scene>/<method>.json``: ``skytwin evaluate --scenes <scene> --gu-seeds 0:20``."""
 """The same cities flown with ``--shield strict`` (unknown cells are obstacles)."""
 EVALUATION_ORDER = tuple(name for family in families() for name in family)
 """Every method, grouped by env family with its yardstick (``skytwin.methods.families``)."""
@@ -125,12 +127,17 @@ def claims(rows: list[dict], knob: str) -> list[str]:
     return lines
 
 
-def _ratio(rows: list[dict], reference: dict[int, float]) -> float:
+def _key(row: dict) -> tuple:
+    """A flight's scenario: the held-out index, or a scenario file and its GU draw."""
+    return row["scenario"], row.get("gu_seed")
+
+
+def _ratio(rows: list[dict], reference: dict[tuple, float]) -> float:
     """Mean of mission time / reference over the completed missions that have one."""
     pairs = [
-        r["mission_time_s"] / reference[r["scenario"]]
+        r["mission_time_s"] / reference[_key(r)]
         for r in rows
-        if r.get("completed") and reference.get(r["scenario"])
+        if r.get("completed") and reference.get(_key(r))
     ]
     return float(np.mean(pairs)) if pairs else float("nan")
 
@@ -149,10 +156,10 @@ def _runs(folder: Path) -> dict[str, dict]:
     return {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in folder.glob("*.json")}
 
 
-def _oracle_times(runs: dict[str, dict]) -> dict[int, float]:
+def _oracle_times(runs: dict[str, dict]) -> dict[tuple, float]:
     """Scenario -> planner-oracle's mission time, where the oracle completed."""
     return {
-        r["scenario"]: r["mission_time_s"]
+        _key(r): r["mission_time_s"]
         for r in runs.get("planner-oracle", {}).get("scenarios", [])
         if r.get("completed")
     }
@@ -168,7 +175,7 @@ def evaluation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -
     runs = _runs(folder)
     oracle = _oracle_times(runs)
     bound = {
-        r["scenario"]: r["lower_bound_s"]
+        _key(r): r["lower_bound_s"]
         for run in runs.values()
         for r in run["scenarios"]
         if r.get("lower_bound_s")
@@ -202,8 +209,8 @@ def paired(a_rows: list[dict], b_rows: list[dict]) -> dict:
         completed, the mean of a's mission time minus b's with its 95% t-interval, and
         how often each was faster (the rest are ties, to the slot).
     """
-    b_by = {r["scenario"]: r for r in b_rows}
-    both = [(r, b_by[r["scenario"]]) for r in a_rows if r["scenario"] in b_by]
+    b_by = {_key(r): r for r in b_rows}
+    both = [(r, b_by[_key(r)]) for r in a_rows if _key(r) in b_by]
     done = [(ra, rb) for ra, rb in both if ra["completed"] and rb["completed"]]
     diffs = [ra["mission_time_s"] - rb["mission_time_s"] for ra, rb in done]
     mean, half, _ = mean_ci(diffs)
@@ -330,6 +337,7 @@ def readme_blocks() -> dict[str, str]:
         "ablation-dense": ablation_table(DENSE_DIR),
         "ablation-strict": ablation_table(STRICT_DIR),
         "ablation-strict-dense": ablation_table(STRICT_DIR / "dense"),
+        "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
     }
 
 
