@@ -77,6 +77,9 @@ _SET_OPTION = typer.Option(None, "--set", help=_SET_HELP)
 _SCENES_OPTION = typer.Option(
     None, "--scenes", help="fly scenario files instead: files, folders or shipped names"
 )
+_UAVS_OPTION = typer.Option(
+    None, help="fleet size N (fleet.n_uavs; default 1): N UAVs sharing one twin"
+)
 _SHIELD_HELP = "fly with this shield mode instead of the method's: twin, snapshot, strict"
 
 
@@ -88,6 +91,18 @@ def _config(path: str | None, sets: list[str] | None):
         return load_config(path, parse_overrides(sets))
     except ConfigError as err:
         fail(str(err))
+
+
+def _with_uavs(cfg, uavs: int | None):
+    """``cfg`` with ``fleet.n_uavs = uavs`` (None: as it is), or exit 2."""
+    from skytwin.config import ConfigError
+
+    if uavs is None:
+        return cfg
+    try:
+        return cfg.override({"fleet.n_uavs": uavs})
+    except ConfigError as err:
+        fail(f"--uavs {uavs}: {err}")
 
 
 def _out_dir(path: str | None, option: str = "--out"):
@@ -227,6 +242,7 @@ def evaluate(
     shield: str = typer.Option(None, help=_SHIELD_HELP),
     scenes: list[str] = _SCENES_OPTION,
     gu_seeds: str = typer.Option(None, help="with --scenes: GU draws A:B over each city"),
+    uavs: int = _UAVS_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -242,7 +258,7 @@ def evaluate(
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
-    base = _config(config, sets)
+    base = _with_uavs(_config(config, sets), uavs)
     if gu_seeds and not scenes:
         fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
     files = _scene_paths(scenes) if scenes else None
@@ -303,6 +319,7 @@ def mission(
     policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
     shield: str = typer.Option(None, help=_SHIELD_HELP),
     scene: str = typer.Option(None, help="fly this scenario file (or shipped scene) instead"),
+    uavs: int = _UAVS_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -314,7 +331,7 @@ def mission(
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
-    cfg = _config(config, sets)
+    cfg = _with_uavs(_config(config, sets), uavs)
     scene_file = _scene_file(scene, cfg)
     _out_dir(out)
     try:
@@ -528,7 +545,7 @@ def _budget(
 
 _FIGURE_HELP = (
     "sa_convergence, state, trajectory, convergence, served_collisions, datasize, users, "
-    "obstacles (a fig_ prefix is fine)"
+    "obstacles, fleet (a fig_ prefix is fine)"
 )
 
 

@@ -240,6 +240,26 @@ class MissionConfig(_Validated):
 
 
 @dataclass(frozen=True)
+class FleetConfig(_Validated):
+    """A fleet of UAVs sharing one twin (docs/design.md section 9); 1 UAV = the paper."""
+
+    n_uavs: int = _rng(1, 1, 16)
+    """Number of UAVs N; with 1 everything is the single-UAV model."""
+    shared_twin: bool = True
+    """One twin map fed by every UAV's sensing (False: each UAV keeps its own map)."""
+    separation_m: float | None = _rng(None, 0.0, 1e4)
+    """Least distance between two UAVs the shield keeps [m]; None: 2 x uav.clearance_m."""
+    start_spacing_m: float = _rng(12.0, 0.0, 1e3, lo_open=True)
+    """UAV k starts at uav.start_m + (k * spacing, 0, 0) [m]."""
+    crash_distance_m: float = _rng(1.0, 0.0, 1e3, lo_open=True)
+    """Two UAVs closer than this during a slot collide [m]."""
+
+    def _check(self) -> None:
+        if not isinstance(self.shared_twin, bool):
+            raise ConfigError(f"FleetConfig.shared_twin = {self.shared_twin!r} must be a bool")
+
+
+@dataclass(frozen=True)
 class SchedulerConfig(_Validated):
     """User scheduling (docs/design.md section 4); the paper's Algorithm 1 settings."""
 
@@ -328,6 +348,7 @@ class Config(_Validated):
     scheduler: SchedulerConfig = field(default_factory=SchedulerConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     td3: TD3Config = field(default_factory=TD3Config)
+    fleet: FleetConfig = field(default_factory=FleetConfig)
 
     def _check(self) -> None:
         x, y, z = self.uav.start_m
@@ -336,6 +357,13 @@ class Config(_Validated):
         if self.uav.z_max_m > self.area.height_m:
             raise ConfigError(
                 f"uav.z_max_m = {self.uav.z_max_m} exceeds area.height_m = {self.area.height_m}"
+            )
+        last_x = x + (self.fleet.n_uavs - 1) * self.fleet.start_spacing_m
+        if last_x > self.area.size_x_m:
+            raise ConfigError(
+                f"fleet: UAV {self.fleet.n_uavs - 1} would start at x = {last_x} m, outside the "
+                f"area (fleet.n_uavs = {self.fleet.n_uavs}, start_spacing_m = "
+                f"{self.fleet.start_spacing_m})"
             )
 
     def override(self, changes: Mapping[str, Any]) -> Config:

@@ -57,8 +57,21 @@ def parse_seeds(text: str, option: str = "--seeds") -> range:
 class _Flyer:
     """An env and a policy for one method, reused across scenarios."""
 
-    def __init__(self, method: Method, cfg: Config, policy_path: str | None, bound: bool) -> None:
+    def __init__(
+        self,
+        method: Method,
+        cfg: Config,
+        policy_path: str | None,
+        bound: bool,
+        fleet: bool = False,
+    ) -> None:
         self.cfg, self.bound = cfg, bound
+        self.fleet = None
+        if fleet or cfg.fleet.n_uavs > 1:
+            from skytwin.fleet.core import Fleet
+
+            self.fleet = Fleet(method, cfg, policy_path)
+            return
         self.env = make_env(method, cfg)
         self.policy = load_policy(method, cfg, policy_path)
 
@@ -68,6 +81,11 @@ class _Flyer:
         else:
             scene, row = scene_from_seed(self.cfg, HELDOUT_SEED_BASE + task), {"scenario": task}
             row["seed"] = HELDOUT_SEED_BASE + task
+        if self.fleet is not None:
+            from skytwin.fleet.core import fly_fleet
+
+            row.update(fly_fleet(self.fleet, scene, seed=row["seed"]))
+            return row
         row.update(fly(self.env, self.policy, scene, seed=row["seed"]))
         if self.bound:
             from skytwin.planning import mission_time_lower_bound_s
@@ -98,17 +116,22 @@ def _fly_scenario(job: tuple) -> dict:
 
     from skytwin.methods import with_shield
 
-    name, shield, cfg_tree, policy_path, bound, index = job
-    key = json.dumps([name, shield, cfg_tree, policy_path, bound], sort_keys=True)
+    name, shield, cfg_tree, policy_path, bound, index, *rest = job
+    fleet = bool(rest and rest[0])
+    key = json.dumps([name, shield, cfg_tree, policy_path, bound, fleet], sort_keys=True)
     if key not in _FLYERS:
         method = with_shield(get_method(name), shield)
-        _FLYERS[key] = _Flyer(method, from_dict(cfg_tree), policy_path, bound)
+        _FLYERS[key] = _Flyer(method, from_dict(cfg_tree), policy_path, bound, fleet)
     return _FLYERS[key](index)
 
 
 def _mean(values: Sequence[float]) -> float | None:
     values = [v for v in values if v is not None]
     return float(np.mean(values)) if values else None
+
+
+FLEET_KEYS = ("uav_crashes", "building_cells_known_share", "building_cells_known_share_per_uav")
+"""Per-mission numbers of a fleet (``skytwin.fleet``), averaged when every row has them."""
 
 
 def aggregate(rows: Sequence[dict]) -> dict:
@@ -119,11 +142,12 @@ def aggregate(rows: Sequence[dict]) -> dict:
         ``mission_time_s_mean`` (over completed missions; None if none), ``served_mean``,
         ``averted_mean``, ``crashes_total``, ``path_length_m_mean``, ``slots_mean``,
         ``return_mean``, ``missions`` and, when every row carries it, ``lower_bound_s_mean``
-        and the means of :data:`EXTRA_COUNTS` (``substitutions_mean``, ...).
+        and the means of :data:`EXTRA_COUNTS` (``substitutions_mean``, ...) and of
+        :data:`FLEET_KEYS` (``uav_crashes_mean``, ...).
     """
     done = [r for r in rows if r["completed"]]
     extra = {}
-    for key in ("lower_bound_s", *EXTRA_COUNTS):
+    for key in ("lower_bound_s", *EXTRA_COUNTS, *FLEET_KEYS):
         if rows and all(key in r for r in rows):
             extra[f"{key}_mean"] = _mean([r[key] for r in rows])
     return extra | {
@@ -249,6 +273,37 @@ def evaluate_files(
         "aggregate": aggregate(rows),
         "scenarios": rows,
     }
+
+
+def fly_points(
+    points: Sequence[tuple[str, Config]],
+    indices: Sequence[int],
+    policies: dict[str, str] | None = None,
+    workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    fleet: bool = False,
+) -> list[list[dict]]:
+    """Per-scenario rows of every (method, config) point on held-out ``indices``.
+
+    All points' scenarios go to the task runner at once (one pool for a whole figure).
+    ``fleet``: fly through ``skytwin.fleet`` even with one UAV (its rows then carry the
+    fleet's numbers too, such as the known building share).
+    """
+    jobs, sizes = [], []
+    for name, cfg in points:
+        method = get_method(name)
+        path = str((policies or {}).get(name) or method.default_policy_path)
+        path = path if method.learned else None
+        tree = to_dict(cfg)
+        jobs += [(method.name, method.shield, tree, path, False, i, fleet) for i in indices]
+        sizes.append(len(indices))
+    rows = run_tasks(_fly_scenario, jobs, backend, workers, address)
+    out, at = [], 0
+    for size in sizes:
+        out.append(rows[at : at + size])
+        at += size
+    return out
 
 
 def _fly_all(

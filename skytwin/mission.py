@@ -159,6 +159,10 @@ def run_mission(
     else:
         cfg, scene, scene_seed = scene_file.config(cfg), scene_file.scene(), scene_file.seed
         where = Path(scene_file.path or "scene").stem
+    if cfg.fleet.n_uavs > 1:
+        from skytwin.fleet.mission import run_fleet_mission
+
+        return run_fleet_mission(method, cfg, scene, scene_seed, where, out, animate, policy_path)
     policy = load_policy(method, cfg, policy_path)
     env = make_env(method, cfg)
     recorder = _Recorder(animate)

@@ -41,6 +41,11 @@ def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None
         done = terminated or truncated
         if on_step:
             on_step(env)
+    return fly_metrics(info)
+
+
+def fly_metrics(info: dict) -> dict:
+    """A finished episode's metrics from its last ``info`` (``METRIC_KEYS``, counts)."""
     metrics = {key: _plain(info.get(key)) for key in METRIC_KEYS}
     for key in EXTRA_COUNTS:  # substitutions (skytwin.env.substitute), clamps (uav.boundary)
         if key in info:

@@ -41,7 +41,7 @@ Choices where docs/design.md is silent:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,6 +149,8 @@ class Simulator:
         self._tan_com = math.tan(cfg.radio.beta_com_rad)
         self._clamp = cfg.uav.boundary == "clamp"
         self._box = (cfg.area.size_x_m, cfg.area.size_y_m, cfg.uav.z_min_m, cfg.uav.z_max_m)
+        self.fleet_veto: Callable[[tuple, tuple], bool] | None = None
+        """Set by a fleet (``skytwin.fleet``): True cancels move p -> q (other UAVs)."""
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -236,9 +238,22 @@ class Simulator:
             done=not self._queue,
         )
 
+    def use_twin(self, twin: TwinMap) -> None:
+        """Sense into ``twin`` from now on (a fleet's shared map), starting here and now."""
+        self._twin = twin
+        self._sensed_at = None
+        self._sense_and_cover()
+
+    @property
+    def twin(self) -> TwinMap:
+        """The twin map this UAV senses into and its shield reads."""
+        return self._twin
+
     def _fly(self, p: tuple, q: tuple) -> tuple[bool, bool]:
         """Steps 3-5: shield, crash test, move. Returns (averted, crash)."""
-        if self._shield.averted(p, q, self._twin):
+        if self._shield.averted(p, q, self._twin) or (
+            self.fleet_veto is not None and self.fleet_veto(p, q)
+        ):
             self.averted_total += 1
             averted, crash = True, False
         elif self._crash_index.segment_hits(p, q):

@@ -83,6 +83,10 @@ TABLE = [
      "--gu-seeds '3:1'"),
     ("figure", "scene for another figure", ["--scene", "{tmp}/small.json"],
      "trajectory figure only"),
+    ("mission", "fleet of none", ["--uavs", "0"], "--uavs 0"),
+    ("evaluate", "fleet too large", ["--uavs", "17"], "--uavs 17"),
+    ("mission", "fleet starts outside", ["--uavs", "9", "--set", "fleet.start_spacing_m=200"],
+     "outside the area"),
 ]  # fmt: skip
 
 

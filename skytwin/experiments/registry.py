@@ -26,8 +26,9 @@ FIGURES: dict[str, str] = {
     "datasize": "skytwin.experiments.fig_datasize",
     "users": "skytwin.experiments.fig_users",
     "obstacles": "skytwin.experiments.fig_obstacles",
+    "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
 }
-FLIES_MISSIONS = ("state", "trajectory", "datasize", "users", "obstacles")
+FLIES_MISSIONS = ("state", "trajectory", "datasize", "users", "obstacles", "fleet")
 """Figures that fly policies (and so need the trained models)."""
 
 

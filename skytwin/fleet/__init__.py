@@ -1,0 +1,1 @@
+"""skytwin.fleet: N UAVs over one city, one (shared) twin, scheduling across the fleet."""

@@ -1,0 +1,80 @@
+"""``skytwin mission --uavs N``: one fleet mission, its pictures and ``metrics.json``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skytwin.config import Config, to_dict
+from skytwin.fleet.core import Fleet, fly_fleet
+from skytwin.methods import Method
+from skytwin.outputs import write_text
+
+
+def fleet_record(fleet: Fleet) -> dict[str, Any]:
+    """What the pictures need: buildings, GUs, every UAV's order and trail."""
+    scene, cfg = fleet.scene, fleet.cfg
+    return {
+        "box_min_m": scene.box_min_m,
+        "box_max_m": scene.box_max_m,
+        "users_m": scene.users_m,
+        "orders": [list(o) for o in fleet.orders],
+        "trails_m": [np.asarray(fleet.trails[k]) for k in range(fleet.n)],
+        "bs_m": np.asarray(cfg.radio.bs_m),
+        "size_m": (cfg.area.size_x_m, cfg.area.size_y_m),
+    }
+
+
+def fleet_summary(method: str, where: str, m: dict) -> str:
+    """One line: outcome, the last UAV's time, GUs, crashes (UAV-UAV), twin share."""
+    outcome = "completed" if m["completed"] else "NOT completed"
+    when = f"in {m['mission_time_s']:.1f} s" if m["mission_time_s"] else f"after {m['slots']} slots"
+    return (
+        f"{method} fleet of {m.get('n_uavs', 1)} on {where}: {outcome} {when}; GUs served "
+        f"{m['gus_served']}, averted {m['averted_collisions']}, crashes {m['crashes']} "
+        f"({m['uav_crashes']} UAV-UAV), path {m['path_length_m']:.0f} m, building cells "
+        f"known {m['building_cells_known_share']:.0%}"
+    )
+
+
+def run_fleet_mission(
+    method: Method,
+    cfg: Config,
+    scene: Any,
+    scene_seed: int,
+    where: str,
+    out: Path,
+    animate: bool,
+    policy_path: str | None,
+) -> dict:
+    """Fly the fleet on ``scene``; write trajectory_2d/3d.png, metrics.json (mission.gif)."""
+    from skytwin.fleet.plot_fleet import animate_fleet, plot_fleet_2d, plot_fleet_3d
+
+    fleet = Fleet(method, cfg, policy_path)
+    metrics = fly_fleet(fleet, scene, seed=scene_seed)
+    rec = fleet_record(fleet)
+    title = fleet_summary(method.name, where, metrics)
+    files = [
+        plot_fleet_2d(rec, out / "trajectory_2d.png", title).name,
+        plot_fleet_3d(rec, out / "trajectory_3d.png", title).name,
+    ]
+    if animate:
+        files.append(animate_fleet(rec, out / "mission.gif").name)
+    result = {
+        "method": method.name,
+        "shield": method.shield,
+        "n_uavs": fleet.n,
+        "shared_twin": fleet.shared,
+        "scene_seed": scene_seed,
+        "metrics": metrics,
+        "orders": rec["orders"],
+        "starts_m": fleet.starts_m.tolist(),
+        "files": files + ["metrics.json"],
+        "summary": title,
+        "config": to_dict(cfg),
+    }
+    write_text(out / "metrics.json", json.dumps(result, indent=2) + "\n", option="--out")
+    return result

@@ -1,0 +1,100 @@
+"""Pictures of a fleet mission: every UAV in its own colour, with its GUs."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+COLOURS = plt.get_cmap("tab10").colors
+
+
+def _city(ax, rec: dict) -> None:
+    lo, hi = rec["box_min_m"], rec["box_max_m"]
+    top = max(float(hi[:, 2].max(initial=1.0)), 1.0)
+    for a, b in zip(lo, hi, strict=True):
+        shade = 0.85 - 0.55 * b[2] / top
+        ax.add_patch(Rectangle(a[:2], *(b[:2] - a[:2]), fc=(shade,) * 3, ec="0.3", lw=0.4))
+
+
+def _frame(ax, rec: dict, upto: int | None = None) -> None:
+    """Buildings, each UAV's GUs (numbered by its order) and its path up to slot ``upto``."""
+    _city(ax, rec)
+    for k, (trail, order) in enumerate(zip(rec["trails_m"], rec["orders"], strict=True)):
+        c = COLOURS[k % len(COLOURS)]
+        path = np.asarray(trail[: None if upto is None else upto + 1])
+        ax.plot(path[:, 0], path[:, 1], "-", color=c, lw=1.6, label=f"UAV {k} ({len(order)} GUs)")
+        ax.plot(*path[0, :2], "s", color=c, ms=6, mec="k")
+        ax.plot(*path[-1, :2], "o", color=c, ms=5, mec="k")
+        for rank, g in enumerate(order, start=1):
+            x, y = rec["users_m"][g][:2]
+            ax.plot(x, y, "^", color=c, ms=8, mec="k")
+            ax.annotate(str(rank), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.plot(*rec["bs_m"][:2], "*", color="k", ms=12, label="BS")
+    ax.set(xlim=(0, rec["size_m"][0]), ylim=(0, rec["size_m"][1]), aspect="equal")
+    ax.set(xlabel="x [m]", ylabel="y [m]")
+
+
+def plot_fleet_2d(rec: dict, path: str | Path, title: str = "") -> Path:
+    """Top view: every UAV's path and GUs in its colour, buildings shaded by height."""
+    fig, ax = plt.subplots(figsize=(7.5, 7.0))
+    _frame(ax, rec)
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    ax.set_title("\n".join(textwrap.wrap(title, 95)), fontsize=8)
+    return _save(fig, path)
+
+
+def plot_fleet_3d(rec: dict, path: str | Path, title: str = "") -> Path:
+    """3-D view of every UAV's path (altitude) over the buildings' footprints."""
+    fig = plt.figure(figsize=(8, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    for a, b in zip(rec["box_min_m"], rec["box_max_m"], strict=True):
+        xs = [a[0], b[0], b[0], a[0], a[0]]
+        ys = [a[1], a[1], b[1], b[1], a[1]]
+        ax.plot(xs, ys, [b[2]] * 5, color="0.4", lw=0.6)
+        for x, y in zip(xs[:4], ys[:4], strict=True):
+            ax.plot([x, x], [y, y], [0, b[2]], color="0.6", lw=0.4)
+    for k, (trail, order) in enumerate(zip(rec["trails_m"], rec["orders"], strict=True)):
+        c = COLOURS[k % len(COLOURS)]
+        t = np.asarray(trail)
+        ax.plot(t[:, 0], t[:, 1], t[:, 2], color=c, lw=1.6, label=f"UAV {k}")
+        u = rec["users_m"][list(order)] if order else np.zeros((0, 3))
+        ax.scatter(u[:, 0], u[:, 1], u[:, 2], color=c, marker="^", s=30, edgecolor="k")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
+    ax.set(xlim=(0, rec["size_m"][0]), ylim=(0, rec["size_m"][1]))
+    ax.legend(fontsize=8)
+    ax.set_title("\n".join(textwrap.wrap(title, 95)), fontsize=8)
+    return _save(fig, path)
+
+
+def animate_fleet(rec: dict, path: str | Path, every: int = 2, fps: int = 10) -> Path:
+    """A GIF of the top view, slot by slot (every ``every``-th slot)."""
+    from PIL import Image
+
+    slots = len(rec["trails_m"][0]) - 1
+    frames = []
+    for t in [*range(0, slots, every), slots]:
+        fig, ax = plt.subplots(figsize=(5.5, 5.2), dpi=80)
+        _frame(ax, rec, upto=t)
+        ax.set_title(f"slot {t} of {slots}", fontsize=9)
+        fig.canvas.draw()
+        frames.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]))
+        plt.close(fig)
+    path = Path(path)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=1000 // fps, loop=0)
+    return path
+
+
+def _save(fig, path: str | Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
