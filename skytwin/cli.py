@@ -221,6 +221,12 @@ def _print_eval(result: dict) -> None:
             if "lower_bound_s_mean" in agg
             else ""
         )
+        + (
+            f", UAV-UAV crashes {agg['uav_crashes_mean'] * agg['missions']:.0f}, building "
+            f"cells known {agg['building_cells_known_share_mean']:.0%}"
+            if "uav_crashes_mean" in agg
+            else ""
+        )
     )
 
 

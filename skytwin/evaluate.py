@@ -134,6 +134,24 @@ FLEET_KEYS = ("uav_crashes", "building_cells_known_share", "building_cells_known
 """Per-mission numbers of a fleet (``skytwin.fleet``), averaged when every row has them."""
 
 
+def _per_uav(rows: Sequence[dict]) -> dict:
+    """A fleet's per-UAV means: ``per_uav`` = [{mission_time_s_mean, ...} for each UAV]."""
+    n = max(len(r["per_uav"]) for r in rows)
+    out = []
+    for k in range(n):
+        flown = [r["per_uav"][k] for r in rows if k < len(r["per_uav"]) and r["per_uav"][k]]
+        out.append(
+            {
+                "missions": len(flown),
+                "mission_time_s_mean": _mean([m["mission_time_s"] for m in flown]),
+                "served_mean": _mean([m["gus_served"] for m in flown]),
+                "path_length_m_mean": _mean([m["path_length_m"] for m in flown]),
+                "averted_mean": _mean([m["averted_collisions"] for m in flown]),
+            }
+        )
+    return {"per_uav": out}
+
+
 def aggregate(rows: Sequence[dict]) -> dict:
     """Summary of per-scenario rows.
 
@@ -143,10 +161,11 @@ def aggregate(rows: Sequence[dict]) -> dict:
         ``averted_mean``, ``crashes_total``, ``path_length_m_mean``, ``slots_mean``,
         ``return_mean``, ``missions`` and, when every row carries it, ``lower_bound_s_mean``
         and the means of :data:`EXTRA_COUNTS` (``substitutions_mean``, ...) and of
-        :data:`FLEET_KEYS` (``uav_crashes_mean``, ...).
+        :data:`FLEET_KEYS` (``uav_crashes_mean``, ...); for a fleet also ``per_uav``
+        (each UAV's means over the missions it flew).
     """
     done = [r for r in rows if r["completed"]]
-    extra = {}
+    extra = _per_uav(rows) if rows and all(r.get("per_uav") for r in rows) else {}
     for key in ("lower_bound_s", *EXTRA_COUNTS, *FLEET_KEYS):
         if rows and all(key in r for r in rows):
             extra[f"{key}_mean"] = _mean([r[key] for r in rows])

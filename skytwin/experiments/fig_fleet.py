@@ -7,8 +7,9 @@ by the fleet and with a private twin per UAV (``fleet.shared_twin``; with N = 1 
 are the same flight, flown through the fleet, which with one UAV is the single-UAV
 flight). Each point: completion rate, the mean mission time (the last
 UAV's) over the completed missions with its 95 % Student-t interval, crashes (building
-and UAV-UAV), and the share of the building cells the fleet knows at the end (its maps'
-union). The CSV also has, per point with N > 1, the paired mission-time difference
+and UAV-UAV), and the share of the building cells known at the end: to the fleet (its
+maps' union) and to each UAV (the mean over the UAVs; the same with a shared twin).
+The PNG draws the mission time and the share each UAV knows. The CSV also has, per point with N > 1, the paired mission-time difference
 private - shared over the cities both complete (``skytwin.experiments.report.paired``).
 
 Writes ``fig_fleet.png`` and ``fig_fleet.csv``.
@@ -37,6 +38,7 @@ def methods() -> tuple[str, ...]:
 def _summary(method, k, n, shared, rows, seconds) -> dict:
     t, half, done = mean_ci(r["mission_time_s"] for r in rows if r["completed"])
     share, share_half, _ = mean_ci(r.get("building_cells_known_share") for r in rows)
+    each, each_half, _ = mean_ci(r.get("building_cells_known_share_per_uav") for r in rows)
     return {
         "method": method,
         "users": k,
@@ -51,6 +53,8 @@ def _summary(method, k, n, shared, rows, seconds) -> dict:
         "uav_crashes": sum(r.get("uav_crashes", 0) for r in rows),
         "known_share_mean": share,
         "known_share_ci95": share_half,
+        "known_share_per_uav_mean": each,
+        "known_share_per_uav_ci95": each_half,
         "seconds": round(seconds, 1),
     }
 
@@ -118,9 +122,9 @@ def plot(results: list[dict], out: str | Path | None = None) -> Path:
                     capsize=3,
                     **kw,
                 )
-                axes[1, col].plot(n, [r["known_share_mean"] for r in rows], **kw)
+                axes[1, col].plot(n, [r["known_share_per_uav_mean"] for r in rows], **kw)
         axes[0, col].set(title=f"K = {k} GUs", ylabel="mission time [s] (completed)")
-        axes[1, col].set(xlabel="UAVs N", ylabel="building cells known at the end")
+        axes[1, col].set(xlabel="UAVs N", ylabel="building cells each UAV knows at the end")
         axes[1, col].set_xticks(FLEET_SIZES)
     axes[0, 0].legend(fontsize=7)
     missions = results[0]["missions"] if results else 0

@@ -86,6 +86,7 @@ class Fleet:
         """Split the GUs, reset every UAV's env on the scene; the first observations."""
         from skytwin.fleet.assign import assign_min_max
 
+        self._check_starts(scene)
         self.scene, self.t = scene, 0
         if self.n == 1:
             orders: list[tuple[int, ...]] = [tuple(range(scene.n_users))]
@@ -109,6 +110,18 @@ class Fleet:
         self.uav_crashes = 0
         self.trails = {k: [tuple(self.starts_m[k])] for k in range(self.n)}
         return obs
+
+    def _check_starts(self, scene: Scene) -> None:
+        """Every start keeps the UAV clearance from every building (else ValueError)."""
+        c = self.cfg.uav.clearance_m
+        lo, hi = scene.box_min_m - c, scene.box_max_m + c
+        for k, p in enumerate(self.starts_m[1:], start=1):
+            inside = np.all((p >= lo) & (p <= hi), axis=1)
+            if inside.any():
+                raise ValueError(
+                    f"fleet: UAV {k} would start at {p.tolist()} m, within {c:g} m of building "
+                    f"{int(np.flatnonzero(inside)[0])}; change fleet.start_spacing_m or the start"
+                )
 
     def _reset_uav(self, k: int, order: tuple[int, ...], seed: int | None) -> np.ndarray:
         users = self.scene.users_m[list(order)]

@@ -28,6 +28,7 @@ Rules (docs/design.md section 8):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -160,6 +161,44 @@ def import_features(
         SceneFileError: no building in the window, a bad option, an unflyable result.
     """
     project, crs, ref = _projector(features, options)
+    footprints, points = _collect(features, project)
+    window, shift = _window(footprints, options)
+    buildings, rules = _buildings(footprints, window, shift, cfg.area.height_m)
+    if not buildings:
+        raise SceneFileError(f"no building inside the window {_window_text(window)}")
+    area = {k: getattr(cfg.area, k) for k in AREA_KEYS}
+    area |= {"size_x_m": options.size[0], "size_y_m": options.size[1]}
+    draft = SceneFile(
+        area=area,
+        bs_m=(0.0, 0.0, 0.0),
+        uav_start_m=(0.0, 0.0, 0.0),
+        buildings=buildings,
+        users_m=np.zeros((0, 2)),
+        data_mbit=cfg.mission.data_mbit,
+        footprint_cell_m=options.footprint_cell_m,
+    )
+    moved: dict[str, Any] = {}
+    draft = _placed(draft, _roles(points, window, shift), cfg, moved)
+    lo, hi = draft.boxes()
+    src = source | {
+        "crs": crs,
+        "window_m": [*map(float, window.bounds[:2]), *options.size],
+        "heights": rules,
+        "storey_m": STOREY_M,
+        "fallback_height_m": FALLBACK_HEIGHT_M,
+    }
+    src |= {"reference_lonlat": list(ref)} if ref is not None else {}
+    src |= {"attribution": options.attribution} if options.attribution else {}
+    src |= {"moved": moved} if moved else {}
+    sf = dataclasses.replace(draft, users_m=_gus(points, window, shift, lo, hi), source=src)
+    if not len(sf.users_m):
+        sf = draw_users(sf, cfg, options.n_users or cfg.mission.n_users, options.gu_seed)
+    validate(sf, cfg)
+    return sf
+
+
+def _collect(features, project) -> tuple[list, list]:
+    """Projected (footprint, properties, id) of the buildings and (point, properties)."""
     footprints, points = [], []
     for f in features:
         geom, props = f.get("geometry"), f.get("properties") or {}
@@ -172,53 +211,20 @@ def import_features(
             footprints.append((shapely.make_valid(g), props, f.get("id")))
     if not footprints:
         raise SceneFileError("no Polygon or MultiPolygon building features")
-    window, shift = _window(footprints, options)
-    buildings, rules = _buildings(footprints, window, shift, cfg.area.height_m)
-    if not buildings:
-        raise SceneFileError(f"no building inside the window {_window_text(window)}")
-    area = {k: getattr(cfg.area, k) for k in AREA_KEYS}
-    area |= {"size_x_m": options.size[0], "size_y_m": options.size[1]}
-    roles = _roles(points, window, shift)
+    return footprints, points
+
+
+def _placed(draft: SceneFile, roles: dict, cfg: Config, moved: dict) -> SceneFile:
+    """``draft`` with the BS and start of the file or the config, moved off buildings."""
     start_xy, start_z = roles.get("uav_start", (tuple(cfg.uav.start_m[:2]), None))
     bs_xy, bs_z = roles.get("bs", (tuple(cfg.radio.bs_m[:2]), None))
     start_z = cfg.uav.start_m[2] if start_z is None else start_z
     bs_z = cfg.radio.bs_m[2] if bs_z is None else bs_z
-    draft = SceneFile(
-        area=area,
-        bs_m=(0.0, 0.0, bs_z),
-        uav_start_m=(0.0, 0.0, start_z),
-        buildings=buildings,
-        users_m=np.zeros((0, 2)),
-        data_mbit=cfg.mission.data_mbit,
-        footprint_cell_m=options.footprint_cell_m,
-    )
     lo, hi = draft.boxes()
-    moved: dict[str, Any] = {}
-    start = _free_point(start_xy, start_z, lo, hi, cfg.uav.clearance_m, area, moved, "uav_start")
+    area, clear = draft.area, cfg.uav.clearance_m
+    start = _free_point(start_xy, start_z, lo, hi, clear, area, moved, "uav_start")
     bs = _free_point(bs_xy, None, lo, hi, 0.0, area, moved, "bs")
-    users = _gus(points, window, shift, lo, hi)
-    src = source | {
-        "crs": crs,
-        "window_m": [*map(float, window.bounds[:2]), *options.size],
-        "heights": rules,
-        "storey_m": STOREY_M,
-        "fallback_height_m": FALLBACK_HEIGHT_M,
-    }
-    if ref is not None:
-        src["reference_lonlat"] = list(ref)
-    if options.attribution:
-        src["attribution"] = options.attribution
-    if moved:
-        src["moved"] = moved
-    import dataclasses
-
-    sf = dataclasses.replace(
-        draft, bs_m=(*bs, bs_z), uav_start_m=(*start, start_z), users_m=users, source=src
-    )
-    if not len(users):
-        sf = draw_users(sf, cfg, options.n_users or cfg.mission.n_users, options.gu_seed)
-    validate(sf, cfg)
-    return sf
+    return dataclasses.replace(draft, bs_m=(*bs, bs_z), uav_start_m=(*start, start_z))
 
 
 def _window(footprints, options: ImportOptions):
