@@ -9,8 +9,9 @@ flight). Each point: completion rate, the mean mission time (the last
 UAV's) over the completed missions with its 95 % Student-t interval, crashes (building
 and UAV-UAV), and the share of the building cells known at the end: to the fleet (its
 maps' union) and to each UAV (the mean over the UAVs; the same with a shared twin).
-The PNG draws the mission time and the share each UAV knows. The CSV also has, per point with N > 1, the paired mission-time difference
-private - shared over the cities both complete (``skytwin.experiments.report.paired``).
+The PNG draws the mission time and the share each UAV knows. The CSV also has, per
+point with N > 1, the paired mission-time difference private - shared over the cities
+both complete (``skytwin.experiments.report.paired``).
 
 Writes ``fig_fleet.png`` and ``fig_fleet.csv``.
 """
