@@ -150,3 +150,27 @@ def test_the_pettingzoo_env_passes_the_parallel_api_test():
 
     cfg = Config().override({"fleet.n_uavs": 3, "slot.max_slots": 25})
     parallel_api_test(FleetParallelEnv("dt-td3-ego-safe", cfg), num_cycles=100)
+
+
+# -- commands ----------------------------------------------------------------------------
+def test_mission_and_evaluate_fly_a_fleet(tmp_path):
+    import json
+
+    from PIL import Image
+    from typer.testing import CliRunner
+
+    from skytwin.cli import app
+
+    runner = CliRunner()
+    args = ["--method", "planner-twin", "--uavs", "2", "--set", "mission.n_users=4"]
+    out = tmp_path / "m"
+    result = runner.invoke(app, ["mission", *args, "--out", str(out), "--animate"])
+    assert result.exit_code == 0, result.output
+    saved = json.loads((out / "metrics.json").read_text())
+    assert saved["n_uavs"] == 2 and len(saved["metrics"]["per_uav"]) == 2
+    assert sorted(g for o in saved["orders"] for g in o) == [0, 1, 2, 3]
+    assert saved["metrics"]["completed"] and saved["metrics"]["uav_crashes"] == 0
+    assert Image.open(out / "mission.gif").n_frames >= 2
+    assert Image.open(out / "trajectory_2d.png").size[0] > 200
+    result = runner.invoke(app, ["evaluate", *args, "--seeds", "0:2", "--workers", "1"])
+    assert result.exit_code == 0 and "UAV-UAV crashes 0" in result.output

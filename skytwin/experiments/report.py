@@ -328,6 +328,42 @@ def ablation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -> 
     return "\n".join(lines)
 
 
+def fleet_table(path: Path = FIGURES_DIR / "fig_fleet.csv") -> str:
+    """The fleet figure's CSV as a table: shared against private twins per method, K, N."""
+    if not path.exists():
+        return "(no fig_fleet.csv yet: skytwin figure fleet)"
+    rows = read_csv(path)
+    by = {(r["method"], r["users"], r["n_uavs"], r["twin"]): r for r in rows}
+    head = (
+        "| method | K | N | completed (shared / private) | mission time [s], shared | "
+        "private | private - shared [s] (95% CI) | crashes (shared / private) | "
+        "building cells each UAV knows (shared / private) |"
+    )
+    lines = [head, "|---" * 9 + "|"]
+    for (method, k, n, twin), r in by.items():
+        if twin != "shared":
+            continue
+        p = by.get((method, k, n, "private"), r)
+        gap, half = (
+            number(p.get("private_minus_shared_s")),
+            number(p.get("private_minus_shared_ci95")),
+        )
+        diff = f"{gap:+.1f} +- {half:.1f}" if p is not r else "-"
+
+        def t(x: dict) -> str:
+            return (
+                f"{number(x['mission_time_s_mean']):.1f} +- {number(x['mission_time_s_ci95']):.1f}"
+            )
+
+        lines.append(
+            f"| `{method}` | {k} | {n} | {r['completed']} / {p['completed']} of {r['missions']} | "
+            f"{t(r)} | {t(p)} | {diff} | {r['crashes']} / {p['crashes']} | "
+            f"{number(r['known_share_per_uav_mean']):.0%} / "
+            f"{number(p['known_share_per_uav_mean']):.0%} |"
+        )
+    return "\n".join(lines)
+
+
 def readme_blocks() -> dict[str, str]:
     """The README's generated tables, by their ``<!-- name -->`` markers."""
     return {
@@ -338,6 +374,7 @@ def readme_blocks() -> dict[str, str]:
         "ablation-strict": ablation_table(STRICT_DIR),
         "ablation-strict-dense": ablation_table(STRICT_DIR / "dense"),
         "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
+        "fleet": fleet_table(),
     }
 
 
