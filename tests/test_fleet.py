@@ -174,3 +174,25 @@ def test_mission_and_evaluate_fly_a_fleet(tmp_path):
     assert Image.open(out / "trajectory_2d.png").size[0] > 200
     result = runner.invoke(app, ["evaluate", *args, "--seeds", "0:2", "--workers", "1"])
     assert result.exit_code == 0 and "UAV-UAV crashes 0" in result.output
+
+
+def test_the_fleet_figure_writes_its_points_and_picture(tmp_path, monkeypatch):
+    from skytwin.experiments import fig_fleet
+    from skytwin.experiments.common import Budget
+
+    monkeypatch.setattr(fig_fleet, "FLEET_SIZES", (1, 2))
+    monkeypatch.setattr(fig_fleet, "USERS", (4,))
+    rows = fig_fleet.run(Config(), tmp_path, Budget(scenarios=2, workers=1))
+    keys = [(r["method"], r["n_uavs"], r["twin"]) for r in rows]
+    assert keys == [
+        (m, n, t)
+        for m in fig_fleet.methods()
+        for n, t in ((1, "shared"), (2, "shared"), (2, "private"))
+    ]
+    for r in rows:
+        assert r["missions"] == 2 and r["uav_crashes"] == 0
+        assert 0 < r["known_share_per_uav_mean"] <= r["known_share_mean"] + 1e-12
+    private = [r for r in rows if r["twin"] == "private"]
+    assert all("private_minus_shared_s" in r for r in private)
+    assert fig_fleet.plot(rows, tmp_path).stat().st_size > 0
+    assert (tmp_path / "fig_fleet.csv").exists()

@@ -102,7 +102,7 @@ def plot(results: list[dict], out: str | Path | None = None) -> Path:
     """Mission time (top) and known building share (bottom) against N, per K."""
     from skytwin.experiments.plotting import plt, save, style
 
-    fig, axes = plt.subplots(2, len(USERS), figsize=(11, 7.5), sharex=True)
+    fig, axes = plt.subplots(2, len(USERS), figsize=(11, 7.5), sharex=True, squeeze=False)
     for col, k in enumerate(USERS):
         for method in dict.fromkeys(r["method"] for r in results):
             for twin, ls in (("shared", "-"), ("private", "--")):
