@@ -14,7 +14,11 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
+
+try:
+    from pettingzoo import ParallelEnv
+except ImportError as err:  # an optional extra
+    raise ImportError("skytwin.fleet.marl needs PettingZoo: pip install 'skytwin[marl]'") from err
 
 from skytwin.config import Config
 from skytwin.fleet.core import Fleet
