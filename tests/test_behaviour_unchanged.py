@@ -3,7 +3,7 @@
 ``results/evaluation/<method>.json`` holds each method's 100 held-out scenarios as
 they were flown when the result was committed. Refactoring must not change a single
 number: here scenario 0 of each is flown again and compared field by field (the full
-100-scenario check is the command in the README's "Results").
+100-scenario check is ``python -m skytwin.experiments.recheck``).
 """
 
 import json
