@@ -255,12 +255,7 @@ def evaluate(
     """Fly deterministic missions on held-out cities; per-scenario and aggregate metrics."""
     import json
 
-    from skytwin.config import ConfigError
-    from skytwin.evaluate import evaluate as run_evaluation
-    from skytwin.evaluate import parse_seeds, scenario_config
-    from skytwin.methods import MethodError
-    from skytwin.outputs import OutputPathError, prepare_file, write_text
-    from skytwin.world.city import SceneGenerationError
+    from skytwin.outputs import OutputPathError, write_text
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
@@ -268,22 +263,9 @@ def evaluate(
     if gu_seeds and not scenes:
         fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
     files = _scene_paths(scenes) if scenes else None
-    try:
-        if json_path:
-            prepare_file(json_path)
-        cfg = scenario_config(base, users, buildings, obstacle_ratio, data_mbit)
-        if scenes:
-            from skytwin.evaluate import evaluate_files
-
-            draws = parse_seeds(gu_seeds, "--gu-seeds") if gu_seeds else None
-            args = (policy, workers, lower_bound, backend, address)
-            result = evaluate_files(m, files, cfg, draws, *args)
-        else:
-            indices = parse_seeds(seeds)
-            args = (policy, workers, lower_bound, backend, address)
-            result = run_evaluation(m, cfg, indices, *args)
-    except (MethodError, SceneGenerationError, ConfigError, ValueError, RuntimeError) as err:
-        fail(str(err))
+    scenario = (users, buildings, obstacle_ratio, data_mbit)
+    run = (policy, workers, lower_bound, backend, address)
+    result = _evaluation(m, base, scenario, seeds, files, gu_seeds, json_path, run)
     if per_scenario:
         for row in result["scenarios"]:
             typer.echo(json.dumps(row))
@@ -293,6 +275,26 @@ def evaluate(
             write_text(json_path, json.dumps(result, indent=2) + "\n")
         except OutputPathError as err:
             fail(str(err))
+
+
+def _evaluation(m, base, scenario, seeds, files, gu_seeds, json_path, run) -> dict:
+    """The evaluation of ``evaluate`` (held-out cities or scenario files), or exit 2."""
+    from skytwin.config import ConfigError
+    from skytwin.evaluate import evaluate, evaluate_files, parse_seeds, scenario_config
+    from skytwin.methods import MethodError
+    from skytwin.outputs import prepare_file
+    from skytwin.world.city import SceneGenerationError
+
+    try:
+        if json_path:
+            prepare_file(json_path)
+        cfg = scenario_config(base, *scenario)
+        if files:
+            draws = parse_seeds(gu_seeds, "--gu-seeds") if gu_seeds else None
+            return evaluate_files(m, files, cfg, draws, *run)
+        return evaluate(m, cfg, parse_seeds(seeds), *run)
+    except (MethodError, SceneGenerationError, ConfigError, ValueError, RuntimeError) as err:
+        fail(str(err))
 
 
 def _scene_paths(items: list[str]) -> list[str]:
