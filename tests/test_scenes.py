@@ -281,3 +281,25 @@ def test_a_learned_policy_refuses_an_area_it_was_not_trained_on():
     with pytest.raises(MethodError, match=r"trained on a 1000 x 1000 x 150 m .* 800 x 1000"):
         load_policy(method, cfg)
     load_policy(get_method("planner-twin"), cfg)  # planners fly any area
+
+
+def test_the_scene_commands_export_show_and_fly(tmp_path):
+    from PIL import Image
+    from typer.testing import CliRunner
+
+    from skytwin.cli import app
+
+    runner = CliRunner()
+    city = tmp_path / "c.json"
+    res = runner.invoke(app, ["scene", "export", "--seed", "1000003", "--out", str(city)])
+    assert res.exit_code == 0 and "8 buildings, 10 GUs" in res.output
+    png = tmp_path / "c.png"
+    res = runner.invoke(app, ["scene", "show", str(city), "--out", str(png)])
+    assert res.exit_code == 0 and "generator seed 1000003" in res.output
+    assert Image.open(png).size[0] > 300
+    res = runner.invoke(
+        app, ["evaluate", "--method", "planner-twin", "--scenes", str(city), "--workers", "1"]
+    )
+    assert res.exit_code == 0 and "1 missions, completion 100%" in res.output
+    again = runner.invoke(app, ["scene", "export", "--seed", "1", "--out", str(city)])
+    assert again.exit_code == 2 and "not overwritten" in again.stderr
