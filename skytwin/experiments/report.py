@@ -375,6 +375,7 @@ def readme_blocks() -> dict[str, str]:
         "ablation-strict-dense": ablation_table(STRICT_DIR / "dense"),
         "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
         "fleet": fleet_table(),
+        "fleet-dense": fleet_table(FIGURES_DIR / "fleet-dense" / "fig_fleet.csv"),
     }
 
 
