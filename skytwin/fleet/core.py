@@ -88,6 +88,7 @@ class Fleet:
 
         self._check_starts(scene)
         self.scene, self.t = scene, 0
+        self._moves: dict[int, tuple] = {}
         if self.n == 1:
             orders: list[tuple[int, ...]] = [tuple(range(scene.n_users))]
         else:
@@ -169,7 +170,7 @@ class Fleet:
         Returns:
             Per flying UAV, its env's ``(obs, reward, terminated, truncated, info)``.
         """
-        self._moves: dict[int, tuple] = {}
+        self._moves = {}
         out = {}
         for k in sorted(self.envs):
             if self.done[k]:
