@@ -110,6 +110,8 @@ class Fleet:
         self.final: dict[int, dict] = {}
         self.uav_crashes = 0
         self.trails = {k: [tuple(self.starts_m[k])] for k in range(self.n)}
+        self.served_slot: dict[int, int] = {}
+        """GU (index in the scene) -> the slot in which it was served."""
         return obs
 
     def _check_starts(self, scene: Scene) -> None:
@@ -186,6 +188,9 @@ class Fleet:
         self.t += 1
         for k in range(self.n):
             self.trails[k].append(self.position(k))
+        for k, env in self.envs.items():
+            for local in np.flatnonzero(env.unwrapped.sim.served):
+                self.served_slot.setdefault(self.orders[k][local], self.t)
         return out
 
     def _count_collisions(self) -> None:

@@ -24,6 +24,7 @@ def fleet_record(fleet: Fleet) -> dict[str, Any]:
         "orders": [list(o) for o in fleet.orders],
         "trails_m": [np.asarray(fleet.trails[k]) for k in range(fleet.n)],
         "bs_m": np.asarray(cfg.radio.bs_m),
+        "served_slot": dict(fleet.served_slot),
         "size_m": (cfg.area.size_x_m, cfg.area.size_y_m),
     }
 

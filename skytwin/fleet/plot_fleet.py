@@ -25,7 +25,7 @@ def _city(ax, rec: dict) -> None:
 
 
 def _frame(ax, rec: dict, upto: int | None = None) -> None:
-    """Buildings, each UAV's GUs (numbered by its order) and its path up to slot ``upto``."""
+    """Buildings, every UAV's path up to slot ``upto`` and its GUs (red edge: served)."""
     _city(ax, rec)
     for k, (trail, order) in enumerate(zip(rec["trails_m"], rec["orders"], strict=True)):
         c = COLOURS[k % len(COLOURS)]
@@ -35,7 +35,9 @@ def _frame(ax, rec: dict, upto: int | None = None) -> None:
         ax.plot(*path[-1, :2], "o", color=c, ms=5, mec="k")
         for rank, g in enumerate(order, start=1):
             x, y = rec["users_m"][g][:2]
-            ax.plot(x, y, "^", color=c, ms=8, mec="k")
+            when = rec.get("served_slot", {}).get(g)
+            served = when is not None and (upto is None or when <= upto)
+            ax.plot(x, y, "^", color=c, ms=9, mec="red" if served else "k", mew=1.3)
             ax.annotate(str(rank), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
     ax.plot(*rec["bs_m"][:2], "*", color="k", ms=12, label="BS")
     ax.set(xlim=(0, rec["size_m"][0]), ylim=(0, rec["size_m"][1]), aspect="equal")
