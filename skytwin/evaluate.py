@@ -213,6 +213,7 @@ def evaluate(
             1 flies in this process.
         lower_bound: add each scenario's mission-time lower bound ``lower_bound_s``
             (``skytwin.planning``); None: for planners only (it costs about a second).
+            A fleet (``fleet.n_uavs`` > 1) has none: the bound is the single UAV's.
         backend: ``local`` (process pool) or ``ray`` (:func:`skytwin.tasks.run_tasks`).
         address: Ray cluster address (None: a local instance).
 
@@ -233,14 +234,20 @@ def evaluate(
         load_policy(method, cfg, path)  # fail fast on a missing or bad file
     bound = (not method.learned) if lower_bound is None else lower_bound
     rows = _fly_all(method, cfg, indices, path, workers, bound, backend, address)
-    return {
-        "method": method.name,
-        "shield": method.shield,
-        "policy": path,
-        "config": to_dict(cfg),
-        "aggregate": aggregate(rows),
-        "scenarios": rows,
-    }
+    return _result(method, path, cfg, rows)
+
+
+def _result(method: Method, path: str | None, cfg: Config, rows: list, **extra) -> dict:
+    """An evaluation's JSON: method, shield, policy, (``extra``), config, aggregate, rows."""
+    return (
+        {"method": method.name, "shield": method.shield, "policy": path}
+        | extra
+        | {
+            "config": to_dict(cfg),
+            "aggregate": aggregate(rows),
+            "scenarios": rows,
+        }
+    )
 
 
 def evaluate_files(
@@ -274,24 +281,16 @@ def evaluate_files(
     cfg = cfg or Config()
     path = str(policy_path or method.default_policy_path) if method.learned else None
     draws = list(gu_seeds) if gu_seeds is not None else [None]
+    bound = (not method.learned) if lower_bound is None else lower_bound
     jobs = []
     for file in paths:
         file_cfg = load_scene_file(file, cfg).config(cfg)
         load_policy(method, file_cfg, path)  # fail fast: a missing policy, another area
         tree = to_dict(file_cfg)
-        bound = (not method.learned) if lower_bound is None else lower_bound
         jobs += [(method.name, method.shield, tree, path, bound, (str(file), s)) for s in draws]
     rows = run_tasks(_fly_scenario, jobs, backend, workers, address)
-    return {
-        "method": method.name,
-        "shield": method.shield,
-        "policy": path,
-        "files": [str(p) for p in paths],
-        "gu_seeds": None if gu_seeds is None else draws,
-        "config": to_dict(cfg),
-        "aggregate": aggregate(rows),
-        "scenarios": rows,
-    }
+    files, seeds = [str(p) for p in paths], None if gu_seeds is None else draws
+    return _result(method, path, cfg, rows, files=files, gu_seeds=seeds)
 
 
 def fly_points(

@@ -39,7 +39,6 @@ from skytwin.fleet.separation import (
     start_positions_m,
 )
 from skytwin.methods import Method, load_policy, make_env
-from skytwin.rollout import _plain
 from skytwin.world.scene import Scene
 
 SUM_KEYS = ("gus_served", "averted_collisions", "crashes", "path_length_m", "episode_return")
@@ -219,7 +218,7 @@ class Fleet:
             return per[0] | {"uav_crashes": 0} | self._known_share()
         flown = list(per.values())
         completed = all(m["completed"] for m in flown) and self.uav_crashes == 0
-        out: dict[str, Any] = {k: _plain(sum(m[k] for m in flown)) for k in SUM_KEYS}
+        out: dict[str, Any] = {k: sum(m[k] for m in flown) for k in SUM_KEYS}
         out["crashes"] += 2 * self.uav_crashes
         out["slots"] = max(m["slots"] for m in flown)
         out["mission_time_s"] = max(m["mission_time_s"] for m in flown) if completed else None

@@ -287,7 +287,7 @@ def parse(doc: Any, where: str = "<memory>") -> SceneFile:
 
 
 def _building(b: Any, i: int) -> dict[str, Any]:
-    what = f"building {i}" + (f" ({b['id']})" if isinstance(b, dict) and "id" in b else "")
+    what = f"building {i}" + (_bid(b) if isinstance(b, dict) else "")
     if not isinstance(b, dict) or ("box_m" in b) == ("polygon_m" in b):
         raise SceneFileError(f"{what} needs exactly one of box_m and polygon_m")
     height = _number(b.get("height_m"), f"{what} height_m")

@@ -65,13 +65,3 @@ def footprint_boxes(poly: Polygon, height_m: float, cell_m: float) -> tuple[np.n
     overlap = shapely.area(shapely.intersection(cells, poly)) > 0.0
     heights = np.where(overlap, float(height_m), 0.0)
     return merge_cells(heights, cell_m, cell_m, (i0 * cell_m, j0 * cell_m))
-
-
-def buildings_boxes(
-    polys: Sequence[Polygon], heights_m: Sequence[float], cell_m: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """The boxes of many buildings (:func:`footprint_boxes` of each, stacked)."""
-    parts = [footprint_boxes(p, h, cell_m) for p, h in zip(polys, heights_m, strict=True)]
-    if not parts:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    return np.vstack([p[0] for p in parts]), np.vstack([p[1] for p in parts])
