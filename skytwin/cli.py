@@ -74,6 +74,11 @@ _LEARNED_HELP = "learned method (skytwin.methods): " + help_text(("learned",))
 _CONFIG_HELP = "TOML config file (default: the paper's values)"
 _SET_HELP = "override one config value, section.field=value (repeatable)"
 _SET_OPTION = typer.Option(None, "--set", help=_SET_HELP)
+SUITE_GU_DRAWS = "0:20"
+"""GU draws a suite on a shipped scene flies by default (``evaluate --suite``)."""
+_SUITE_OPTION = typer.Option(
+    None, help="scenario suite (skytwin suites): paper, heavy, regulated, regulated-heavy, ..."
+)
 _SCENES_OPTION = typer.Option(
     None, "--scenes", help="fly scenario files instead: files, folders or shipped names"
 )
@@ -83,14 +88,26 @@ _UAVS_OPTION = typer.Option(
 _SHIELD_HELP = "fly with this shield mode instead of the method's: twin, snapshot, strict"
 
 
-def _config(path: str | None, sets: list[str] | None):
-    """The scenario config of ``--config`` and ``--set``, or a clear error (exit 2)."""
+def _config(path: str | None, sets: list[str] | None, suite: str | None = None):
+    """The scenario config of ``--suite`` or ``--config``, then ``--set``, or exit 2."""
     from skytwin.config import ConfigError, load_config, parse_overrides
+    from skytwin.suites import SuiteError, suite_config
 
+    if suite and path:
+        fail(f"--suite {suite!r} and --config {path!r}: give one (--set applies on top of either)")
     try:
+        if suite:
+            return suite_config(suite, parse_overrides(sets))
         return load_config(path, parse_overrides(sets))
-    except ConfigError as err:
+    except (ConfigError, SuiteError) as err:
         fail(str(err))
+
+
+def _suite_scene(suite: str | None) -> str | None:
+    """The shipped scene a suite flies (None: generated cities, or no suite)."""
+    from skytwin.suites import load_suite
+
+    return load_suite(suite).scene if suite else None
 
 
 def _with_uavs(cfg, uavs: int | None):
@@ -167,6 +184,7 @@ def train(
     eval_every: int = typer.Option(20, min=1, help="episodes between evaluations"),
     checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
     threads: int = typer.Option(1, min=1, help="torch threads"),
+    suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -190,7 +208,7 @@ def train(
         checkpoint_every=checkpoint_every,
         threads=threads,
     )
-    cfg = _config(config, sets)
+    cfg = _config(config, sets, suite)
     try:
         record = train_method(
             m, spec, out or f"runs/{m.name}", resume=resume, cfg=cfg, allow_changes=allow_changes
@@ -249,6 +267,7 @@ def evaluate(
     scenes: list[str] = _SCENES_OPTION,
     gu_seeds: str = typer.Option(None, help="with --scenes: GU draws A:B over each city"),
     uavs: int = _UAVS_OPTION,
+    suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -259,9 +278,11 @@ def evaluate(
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
-    base = _with_uavs(_config(config, sets), uavs)
+    base = _with_uavs(_config(config, sets, suite), uavs)
     if gu_seeds and not scenes:
         fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
+    if not scenes and _suite_scene(suite):  # a suite on a real city: GU draws over it
+        scenes, gu_seeds = [_suite_scene(suite)], gu_seeds or SUITE_GU_DRAWS
     files = _scene_paths(scenes) if scenes else None
     scenario = (users, buildings, obstacle_ratio, data_mbit)
     run = (policy, workers, lower_bound, backend, address)
@@ -328,6 +349,7 @@ def mission(
     shield: str = typer.Option(None, help=_SHIELD_HELP),
     scene: str = typer.Option(None, help="fly this scenario file (or shipped scene) instead"),
     uavs: int = _UAVS_OPTION,
+    suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
@@ -339,8 +361,8 @@ def mission(
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method), shield)
-    cfg = _with_uavs(_config(config, sets), uavs)
-    scene_file = _scene_file(scene, cfg)
+    cfg = _with_uavs(_config(config, sets, suite), uavs)
+    scene_file = _scene_file(scene or _suite_scene(suite), cfg)
     _out_dir(out)
     try:
         result = run_mission(m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file)
@@ -571,11 +593,12 @@ def figure(
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
     showcase: str = typer.Option("dt-td3", help="method the state and trajectory figures fly"),
     scene: str = typer.Option(None, help="trajectory: fly this scenario file instead"),
+    suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
-    cfg = _config(config, sets)
+    cfg = _config(config, sets, suite)
     scene_file = _scene_file(scene, cfg)
     _out_dir(out)
     registry = _experiments()
@@ -619,13 +642,14 @@ def reproduce(
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
+    suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
 ) -> None:
     """Rebuild every figure of the paper (from the shipped models, or --retrain)."""
     import time
 
-    cfg = _config(config, sets)
+    cfg = _config(config, sets, suite)
     _out_dir(out)
     registry = _experiments()
     names = [n.strip() for n in only.split(",")] if only else list(registry.FIGURES)

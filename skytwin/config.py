@@ -23,6 +23,9 @@ from typing import Any
 
 INF = math.inf
 BOUNDARY_MODES = ("veto", "clamp")
+ON_CRASH = ("stay", "end")
+"""``uav.on_crash``: the UAV stays where it was and the episode goes on (the paper's
+suite, as measured so far), or the crash ends the mission (the UAV is lost)."""
 """``uav.boundary``: cancel a move leaving the flight box (the paper) or keep it inside."""
 
 
@@ -160,8 +163,15 @@ class UavConfig(_Validated):
     boundary: str = "veto"
     """What a move leaving the flight box does: ``veto`` (the paper: the shield cancels
     it) or ``clamp`` (it is kept inside the box, see ``skytwin.world.kinematics``)."""
+    on_crash: str = "stay"
+    """What a crash into a building does: ``stay`` (the UAV stops where it was and the
+    episode goes on; the ``paper`` suite) or ``end`` (the mission ends: the UAV is lost)."""
 
     def _check(self) -> None:
+        if self.on_crash not in ON_CRASH:
+            raise ConfigError(
+                f"UavConfig.on_crash = {self.on_crash!r} is unknown; allowed: {', '.join(ON_CRASH)}"
+            )
         if self.boundary not in BOUNDARY_MODES:
             raise ConfigError(
                 f"UavConfig.boundary = {self.boundary!r} is unknown; allowed: "
@@ -237,6 +247,10 @@ class MissionConfig(_Validated):
     """Number of ground users K."""
     data_mbit: float = _rng(10.0, 0.0, 1e6, lo_open=True)
     """Data Lambda_k each GU needs [Mbit]."""
+    seed_block: int = _rng(0, 0, 999)
+    """The block of scenario seeds the evaluation, mission and validation cities come from
+    (``skytwin.seeds``): 0 for the ``paper`` suite, a block of its own for every other
+    suite, so no two suites share a held-out city."""
 
 
 @dataclass(frozen=True)

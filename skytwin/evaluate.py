@@ -30,11 +30,18 @@ from skytwin.config import Config, from_dict, to_dict
 from skytwin.env.lawn import scenario_config as scenario_config  # re-export
 from skytwin.methods import Method, get_method, load_policy, make_env
 from skytwin.rollout import EXTRA_COUNTS, fly
-from skytwin.seeds import EVALUATION_SEED_BASE
+from skytwin.seeds import EVALUATION_SEED_BASE, split_base
 from skytwin.tasks import run_tasks
 from skytwin.world.city import scene_from_seed
 
 HELDOUT_SEED_BASE = EVALUATION_SEED_BASE
+
+
+def heldout_seed(cfg: Config, index: int) -> int:
+    """The city seed of held-out scenario ``index`` in the suite of ``cfg`` (its seed block)."""
+    return split_base("evaluation", cfg.mission.seed_block) + index
+
+
 """The evaluation split of :mod:`skytwin.seeds` (the name this module always used)."""
 
 
@@ -79,8 +86,8 @@ class _Flyer:
         if isinstance(task, tuple):  # a scenario file, its own GUs or a GU draw
             scene, row = _file_scene(self.cfg, *task)
         else:
-            scene, row = scene_from_seed(self.cfg, HELDOUT_SEED_BASE + task), {"scenario": task}
-            row["seed"] = HELDOUT_SEED_BASE + task
+            seed = heldout_seed(self.cfg, task)
+            scene, row = scene_from_seed(self.cfg, seed), {"scenario": task, "seed": seed}
         if self.fleet is not None:
             from skytwin.fleet.core import fly_fleet
 
@@ -189,7 +196,7 @@ def check_scenarios(cfg: Config, indices: Sequence[int]) -> None:
     Raises:
         SceneGenerationError: the city or GUs cannot be generated.
     """
-    scene_from_seed(cfg, HELDOUT_SEED_BASE + indices[0])
+    scene_from_seed(cfg, heldout_seed(cfg, indices[0]))
 
 
 def evaluate(

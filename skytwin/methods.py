@@ -82,6 +82,10 @@ class Method:
         train_obstacle_ratio: (low, high): each training city's obstacle ratio is
             drawn uniformly from it (ours); None trains on the config's cities.
             Training only: evaluation and missions fly the config's cities.
+        reward: what the agent is trained on: ``"paper"`` (the squashed g(r1..r6) + r7)
+            or ``"progress"`` (:mod:`skytwin.env.progress_reward`, ours: linear in data
+            delivered, distance closed and slots spent). Evaluations report the paper's
+            return either way.
     """
 
     name: str
@@ -97,6 +101,7 @@ class Method:
     boundary: str = "veto"
     action: tuple[float, float, float] | None = None
     train_obstacle_ratio: tuple[float, float] | None = None
+    reward: str = "paper"
 
     @property
     def learned(self) -> bool:
@@ -123,6 +128,7 @@ class Method:
             and not self.substitute
             and self.frame == "absolute"
             and self.boundary == "veto"
+            and self.reward == "paper"
         )
 
 
@@ -151,6 +157,12 @@ saturates its heading at the cone's edge (paths 35 % longer than straight at the
 _EGO_MIX = _EGO_SAFE | {"train_obstacle_ratio": (0.01, 0.12)}
 """As ``_EGO_SAFE``, trained on cities of obstacle ratio drawn from 0.01..0.12 (the
 default cities have about 0.025, the dense setting 0.10)."""
+
+_EGO_LINK = _EGO_MIX | {"state": "ego-link", "boundary": "clamp", "reward": "progress"}
+"""For the hard suites (heavy data, a 120 m ceiling): the ego state with the link entries
+(data left, last rate), the full +-180 degree target frame (a building above the ceiling
+must be flown around), substitution, the clamped band, the ``progress`` reward and mixed
+obstacle densities in training."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -202,6 +214,18 @@ METHODS: dict[str, Method] = {
         _learned("dt-td3-ego-mix", "td3", "twin",
                  "dt-td3-ego-safe trained on cities of mixed obstacle density (our change)",
                  **_EGO_MIX),
+        _learned("dt-td3-ego-link", "td3", "twin",
+                 "dt-td3 for heavy data: ego state with link entries, progress reward, clamp",
+                 **_EGO_LINK),
+        _learned("td3-ego-link", "td3", "snapshot",
+                 "td3 for heavy data: ego state with link entries, progress reward, clamp",
+                 **_EGO_LINK),
+        _learned("dt-ddpg-ego-link", "ddpg", "twin",
+                 "dt-ddpg for heavy data: ego state with link entries, progress reward, clamp",
+                 **_EGO_LINK),
+        _learned("ddpg-ego-link", "ddpg", "snapshot",
+                 "ddpg for heavy data: ego state with link entries, progress reward, clamp",
+                 **_EGO_LINK),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),
@@ -217,6 +241,9 @@ METHODS: dict[str, Method] = {
         Method("scripted-map-narrow", "scripted", "twin",
                "fixed action (1, -1, 0) in the *-map-narrow env (no learning)",
                action=FULL_AHEAD, **_MAP_NARROW),
+        Method("scripted-ego-link", "scripted", "twin",
+               "fixed action (1, -1, 0) in the *-ego-link env (no learning)",
+               action=FULL_AHEAD, **_EGO_LINK),
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
@@ -325,14 +352,18 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
         from skytwin.env.substitute import SafeSubstitution
 
         env = SafeSubstitution(env, cfg, method.shield)
-    if method.state == "ego":
+    if method.state in ("ego", "ego-link"):
         from skytwin.env.ego_state import EgoWrapper
 
-        env = EgoWrapper(env)  # the ego state, and the target frame with it
+        env = EgoWrapper(env, link=method.state == "ego-link")  # and the target frame
     elif method.frame != "absolute":
         from skytwin.env.frame import TargetFrame
 
         env = TargetFrame(env, method.frame)
+    if method.reward == "progress":
+        from skytwin.env.progress_reward import ProgressReward
+
+        env = ProgressReward(env)
     return env
 
 

@@ -26,7 +26,7 @@ from skytwin.config import Config, to_dict
 from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method, load_policy, make_env
 from skytwin.outputs import prepare_dir, write_text
 from skytwin.rollout import fly
-from skytwin.seeds import MISSION_SEED_BASE
+from skytwin.seeds import split_base
 from skytwin.world.city import scene_from_seed
 
 
@@ -154,7 +154,7 @@ def run_mission(
     cfg = cfg or Config()
     out = prepare_dir(out)
     if scene_file is None:
-        scene_seed, where = MISSION_SEED_BASE + seed, f"city {seed}"
+        scene_seed, where = split_base("mission", cfg.mission.seed_block) + seed, f"city {seed}"
         scene = scene_from_seed(cfg, scene_seed)
     else:
         cfg, scene, scene_seed = scene_file.config(cfg), scene_file.scene(), scene_file.seed
@@ -186,7 +186,7 @@ def _result(method: Method, seed: int, rec: Any, metrics: dict, files: list, pol
         "shield": method.shield,
         "policy": str(policy_path or method.default_policy_path) if method.learned else None,
         "seed": seed,
-        "scene_seed": MISSION_SEED_BASE + seed,
+        "scene_seed": split_base("mission", cfg.mission.seed_block) + seed,
         "metrics": metrics,
         "schedule": [int(k) for k in rec.schedule],
         "twin_cells_known_share": float(rec.known.mean()),

@@ -13,6 +13,10 @@ use             seed of scenario ``i``   where
                                          once by the training seed, never
                                          ``scene_from_seed``
 ==============  =======================  ==========================================
+
+A scenario suite (``skytwin.suites``) other than ``paper`` has its own splits: with
+``mission.seed_block = b`` every base above moves by ``3 * b * 10**6`` (block 0 is the
+table above), so no two suites share a held-out, mission or validation city.
 """
 
 from __future__ import annotations
@@ -29,8 +33,24 @@ SPLITS = {
 }
 
 
-def scenario_seed(split: str, index: int) -> int:
-    """The seed of scenario ``index`` of ``split`` (``evaluation``, ``mission``, ``validation``).
+BLOCK_SIZE = 3 * SPLIT_SIZE
+"""Seeds a suite's block of splits spans."""
+
+
+def split_base(split: str, seed_block: int = 0) -> int:
+    """The seed of scenario 0 of ``split`` in block ``seed_block`` (``mission.seed_block``).
+
+    Raises:
+        ValueError: an unknown split.
+    """
+    if split not in SPLITS:
+        raise ValueError(f"split {split!r}; allowed: {', '.join(SPLITS)}")
+    return SPLITS[split] + BLOCK_SIZE * int(seed_block)
+
+
+def scenario_seed(split: str, index: int, seed_block: int = 0) -> int:
+    """The seed of scenario ``index`` of ``split`` (``evaluation``, ``mission``, ``validation``)
+    in block ``seed_block``.
 
     Raises:
         ValueError: an unknown split, or an index outside [0, SPLIT_SIZE).
@@ -39,4 +59,4 @@ def scenario_seed(split: str, index: int) -> int:
         raise ValueError(f"split {split!r}; allowed: {', '.join(SPLITS)}")
     if not 0 <= index < SPLIT_SIZE:
         raise ValueError(f"scenario index {index} of {split!r}; allowed 0 <= index < {SPLIT_SIZE}")
-    return SPLITS[split] + index
+    return split_base(split, seed_block) + index

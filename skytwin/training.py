@@ -38,7 +38,7 @@ from skytwin.agents.checkpoint import save_checkpoint, save_policy
 from skytwin.agents.logbook import CHECKPOINT, EVAL_CSV, POLICY, TRAIN_CSV, RunLog, episode_row
 from skytwin.config import Config, to_dict
 from skytwin.methods import Method
-from skytwin.seeds import VALIDATION_SEED_BASE
+from skytwin.seeds import VALIDATION_SEED_BASE, split_base
 from skytwin.threads import set_torch_threads
 from skytwin.train import Learner, TrainingDivergedError, TrainingError
 
@@ -187,7 +187,7 @@ class _Run:
         policy = AgentPolicy(self.agent.stem, self.agent.actor, self.agent.obs_space.shape, {})
         rows = []
         for j in range(VALIDATION_EPISODES):
-            seed = VALIDATION_SEED_BASE + j
+            seed = split_base("validation", self.cfg.mission.seed_block) + j
             rows.append(fly(self.eval_env, policy, scene_from_seed(self.cfg, seed), seed=seed))
         agg = aggregate(rows)
         score = (agg["completion_rate"], agg["return_mean"])
@@ -424,7 +424,7 @@ def select_policy(
     from skytwin.evaluate import HELDOUT_SEED_BASE, evaluate
 
     run_dir = Path(run_dir)
-    first = VALIDATION_SEED_BASE - HELDOUT_SEED_BASE
+    first = VALIDATION_SEED_BASE - HELDOUT_SEED_BASE  # the same offset in every seed block
     indices = range(first, first + cities)
     candidates = {}
     for name in (n for n in POLICY_FILES if (run_dir / n).exists()):

@@ -33,7 +33,17 @@ where it was: a deterministic memoryless policy then repeats the vetoed action f
 the rest of the episode (observed: 400+ averted slots per mission); with them the state
 changes while blocked and the policy can learn to try something else.
 
-It reads only what the paper's state shows (the GUs, the schedule, the UAV position and
+The ``ego-link`` state (the ``*-ego-link`` methods, ours) appends three link entries
+after the local map, for missions whose GUs need many slots each:
+
+==========  ====  ===========================================================
+link        3     the target GU's data still needed / what a GU needs (to [-1, 1]);
+                  the rate of last slot's service / ``RATE_SCALE_BPS`` (-1 if nobody was
+                  served); +1 if last slot served the target, else -1
+==========  ====  ===========================================================
+
+The rate is what the UAV's own link reports (it is the service it gave), not the true
+city. It reads only what the paper's state shows (the GUs, the schedule, the UAV position and
 the shield's height map, which in ``snapshot`` mode is the latest sensing only); never
 the true city. Every entry lies in [-1, 1].
 """
@@ -56,11 +66,30 @@ N_MEMORY = 5
 N_SCALARS = 10 + N_MEMORY
 STUCK_CAP = 10
 FRESH_MEMORY = np.array([-1.0, -1.0, 0.0, 0.0, 0.0], dtype=np.float32)
+N_LINK = 3
+RATE_SCALE_BPS = 70e6
+"""About the LoS rate 20 m from a GU (docs/design.md section 1): the link entry's full scale."""
 
 
-def ego_dim() -> int:
-    """Length of the ego vector: 15 scalars and the (2W+1)^2 local map."""
-    return N_SCALARS + (2 * HALF_WINDOW_CELLS + 1) ** 2
+def ego_dim(link: bool = False) -> int:
+    """Length of the ego vector: 15 scalars, the (2W+1)^2 local map (and 3 link entries)."""
+    return N_SCALARS + (2 * HALF_WINDOW_CELLS + 1) ** 2 + (N_LINK if link else 0)
+
+
+def link_entries(sim: Any, outcome: Any | None) -> np.ndarray:
+    """(3,) link part: the target's data still needed, last slot's rate, served the target.
+
+    Args:
+        sim: the simulator.
+        outcome: the last slot's ``SlotOutcome`` (None at the start).
+    """
+    need = sim.cfg.mission.data_mbit * 1e6
+    target = int(sim.target_user())
+    left = 0.0 if target < 0 else max(need - float(sim.delivered_bit[target]), 0.0) / need
+    served = -1 if outcome is None else int(outcome.served_user)
+    rate = -1.0 if served < 0 else 2.0 * min(outcome.rate_uk_bps / RATE_SCALE_BPS, 1.0) - 1.0
+    hit = 1.0 if served >= 0 and outcome is not None and served == outcome.target_user else -1.0
+    return np.array([2.0 * left - 1.0, rate, hit], dtype=np.float32)
 
 
 def memory_entries(blocked: bool, stuck_slots: int, action: np.ndarray) -> np.ndarray:
@@ -125,18 +154,29 @@ def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY) -> np.ndarray:
 
 
 class EgoWrapper(gym.Wrapper):
-    """The ego state and the egocentric heading around a ``skytwin/Lawn-v0`` env."""
+    """The ego state and the egocentric heading around a ``skytwin/Lawn-v0`` env.
 
-    def __init__(self, env: gym.Env) -> None:
+    Args:
+        env: the env.
+        link: append the link entries (:func:`link_entries`, the ``ego-link`` state).
+    """
+
+    def __init__(self, env: gym.Env, link: bool = False) -> None:
         super().__init__(env)
-        self.observation_space = spaces.Box(-1.0, 1.0, (ego_dim(),), np.float32)
+        self.link = link
+        self.observation_space = spaces.Box(-1.0, 1.0, (ego_dim(link),), np.float32)
         self._stuck = 0
+
+    def _state(self, memory: np.ndarray, outcome: Any | None) -> np.ndarray:
+        sim = self.env.unwrapped.sim
+        vector = ego_vector(sim, memory)
+        return np.concatenate([vector, link_entries(sim, outcome)]) if self.link else vector
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
         """Reset the env and the memory; the ego vector of the start."""
         _, info = self.env.reset(**kwargs)
         self._stuck = 0
-        return ego_vector(self.env.unwrapped.sim), info
+        return self._state(FRESH_MEMORY, None), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Fly the egocentric ``action``; the next ego vector and the env's step."""
@@ -146,4 +186,5 @@ class EgoWrapper(gym.Wrapper):
         blocked = bool(info.get("averted") or info.get("crash"))
         self._stuck = self._stuck + 1 if blocked else 0
         memory = memory_entries(blocked, self._stuck, np.asarray(action, dtype=float))
-        return ego_vector(sim, memory), reward, terminated, truncated, info
+        outcome = self.env.unwrapped.last_outcome
+        return self._state(memory, outcome), reward, terminated, truncated, info

@@ -132,7 +132,8 @@ class LawnEnv(gym.Env):
     ``cfg.slot.max_slots`` (T = 500). The registration's ``max_episode_steps=500`` is
     the same T, so gymnasium's TimeLimit and the env agree; with another T pass
     ``max_episode_steps=cfg.slot.max_slots`` to ``gymnasium.make`` as well.
-    A crash does not end the episode. The final info carries ``episode_metrics`` and
+    A crash ends the episode (terminated, not completed) when ``uav.on_crash = "end"``;
+    with ``"stay"`` (the default, the ``paper`` suite) it does not. The final info carries ``episode_metrics`` and
     the same numbers as top-level keys: episode_return, slots, mission_time_s (t_f
     delta_s, nan unless completed), gus_served, averted_collisions, crashes,
     path_length_m, completed (all served and no crash).
@@ -215,7 +216,8 @@ class LawnEnv(gym.Env):
         self.last_outcome = outcome  # what happened in the slot, for diagnostics
         terms = reward_terms(outcome, self.cfg)
         self._return += terms["total"]
-        terminated = bool(outcome.done)
+        lost = bool(outcome.crash) and self.cfg.uav.on_crash == "end"
+        terminated = bool(outcome.done) or lost
         truncated = not terminated and outcome.t >= self.cfg.slot.max_slots
         info = self._step_info(outcome, terms)
         if self.cfg.uav.boundary == "clamp":

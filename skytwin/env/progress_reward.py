@@ -1,0 +1,93 @@
+"""A reward that counts what the mission costs: our ``progress`` reward axis (not the paper's).
+
+The paper's reward squashes r1 + ... + r6 through g(x) = tanh(x / 2): any slot that
+closes more than a few metres on the target or serves a GU at any rate reads about +1,
+so a critic cannot tell a 68 Mbit/s slot from a 17 Mbit/s one, nor a straight leg from
+a detour. Where a GU's data takes many slots (the ``heavy`` suites) that difference is
+the mission time. The ``progress`` reward is linear in what matters, per slot:
+
+==============  ==========================================================================
+term            value
+==============  ==========================================================================
+data            useful bits delivered this slot (capped at what the GU still needed) / the
+                data one GU needs: the mission sums to K
+approach        ``APPROACH_WEIGHT`` * (d^{t-1} - d^t) / (v_max * delta_s): the 3-D
+                distance closed on the slot's target, per slot's full-speed flight
+time            ``-TIME_COST`` every slot
+blocked         ``-BLOCKED_COST`` for a move the shield cancelled
+crash           ``-CRASH_COST`` for a crash into a true building
+==============  ==========================================================================
+
+A mission's return is then about K + approach - TIME_COST * slots - penalties: a
+shorter mission scores higher by TIME_COST a slot, and data that arrives sooner is
+discounted less. The approach term is a difference of distances (it sums to the
+distance closed over a leg), so it guides without rewarding detours. The env's own
+reward terms and episode metrics (``info``) are unchanged, so every table still reads
+the paper's return.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+REWARDS = ("paper", "progress")
+"""The reward axis of a method: the paper's squashed reward, or :class:`ProgressReward`."""
+
+TIME_COST = 0.05
+APPROACH_WEIGHT = 0.1
+BLOCKED_COST = 0.5
+CRASH_COST = 5.0
+
+
+def progress_reward(outcome: Any, useful_bit: float, need_bit: float, step_m: float) -> float:
+    """The ``progress`` reward of one slot (see the module docstring).
+
+    Args:
+        outcome: the slot's ``skytwin.simulator.SlotOutcome``.
+        useful_bit: the bits of this slot the served GU still needed [bit].
+        need_bit: the data one GU needs [bit].
+        step_m: the distance of a full-speed slot v_max * delta_s [m].
+    """
+    closed_m = float(outcome.target_dist_before_m) - float(outcome.target_dist_after_m)
+    approach = APPROACH_WEIGHT * closed_m / step_m if math.isfinite(closed_m) else 0.0
+    reward = useful_bit / need_bit + approach - TIME_COST
+    if outcome.crash:
+        reward -= CRASH_COST
+    elif outcome.averted:
+        reward -= BLOCKED_COST
+    return reward
+
+
+def useful_bits(sim: Any, outcome: Any) -> float:
+    """The bits of the slot that the served GU still needed (0 when nobody was served)."""
+    k = int(outcome.served_user)
+    if k < 0:
+        return 0.0
+    need = sim.cfg.mission.data_mbit * 1e6
+    before = float(sim.delivered_bit[k]) - float(outcome.bits)
+    return float(np.clip(need - before, 0.0, outcome.bits))
+
+
+class ProgressReward(gym.Wrapper):
+    """Replace a ``skytwin/Lawn-v0`` env's reward by :func:`progress_reward`.
+
+    Any wrapper may sit between (the slot's outcome is read from the unwrapped env).
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        cfg = env.unwrapped.cfg
+        self._need_bit = cfg.mission.data_mbit * 1e6
+        self._step_m = cfg.uav.v_max_mps * cfg.slot.slot_s
+
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict]:
+        """Step the env; the reward is the slot's progress reward."""
+        obs, _, terminated, truncated, info = self.env.step(action)
+        sim = self.env.unwrapped.sim
+        outcome = self.env.unwrapped.last_outcome
+        reward = progress_reward(outcome, useful_bits(sim, outcome), self._need_bit, self._step_m)
+        return obs, reward, terminated, truncated, info
