@@ -26,6 +26,7 @@ from skytwin.config import Config, to_dict
 from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method, load_policy, make_env
 from skytwin.outputs import prepare_dir, write_text
 from skytwin.rollout import fly
+from skytwin.seeds import MISSION_SEED_BASE as MISSION_SEED_BASE  # re-export
 from skytwin.seeds import split_base
 from skytwin.world.city import scene_from_seed
 
@@ -186,7 +187,6 @@ def _result(method: Method, seed: int, rec: Any, metrics: dict, files: list, pol
         "shield": method.shield,
         "policy": str(policy_path or method.default_policy_path) if method.learned else None,
         "seed": seed,
-        "scene_seed": split_base("mission", cfg.mission.seed_block) + seed,
         "metrics": metrics,
         "schedule": [int(k) for k in rec.schedule],
         "twin_cells_known_share": float(rec.known.mean()),

@@ -49,8 +49,9 @@ def split_base(split: str, seed_block: int = 0) -> int:
 
 
 def scenario_seed(split: str, index: int, seed_block: int = 0) -> int:
-    """The seed of scenario ``index`` of ``split`` (``evaluation``, ``mission``, ``validation``)
-    in block ``seed_block``.
+    """The seed of scenario ``index`` of ``split`` in block ``seed_block``.
+
+    ``split`` is ``evaluation``, ``mission`` or ``validation``.
 
     Raises:
         ValueError: an unknown split, or an index outside [0, SPLIT_SIZE).

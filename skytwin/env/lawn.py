@@ -133,7 +133,8 @@ class LawnEnv(gym.Env):
     the same T, so gymnasium's TimeLimit and the env agree; with another T pass
     ``max_episode_steps=cfg.slot.max_slots`` to ``gymnasium.make`` as well.
     A crash ends the episode (terminated, not completed) when ``uav.on_crash = "end"``;
-    with ``"stay"`` (the default, the ``paper`` suite) it does not. The final info carries ``episode_metrics`` and
+    with ``"stay"`` (the default, the ``paper`` suite) it does not. The final info
+    carries ``episode_metrics`` and
     the same numbers as top-level keys: episode_return, slots, mission_time_s (t_f
     delta_s, nan unless completed), gus_served, averted_collisions, crashes,
     path_length_m, completed (all served and no crash).
