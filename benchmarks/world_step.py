@@ -31,9 +31,9 @@ from skytwin.simulator import (
     SlotOutcome,
     _frozen,
     _make_outcome,
-    _propose_move,
 )
 from skytwin.world.city import scene_from_seed
+from skytwin.world.kinematics import move_floats
 
 
 def _episodes(cfg: Config, mode: str, seed: int):
@@ -73,6 +73,7 @@ def _outcome(sim: Simulator, p: tuple, q: tuple, pieces: tuple) -> SlotOutcome:
         speed_mps=0.0,
         averted=averted,
         crash=crash,
+        clamped=False,
         moved_m=math.dist(p, new),
         target_user=target,
         target_dist_before_m=sim._dist_to(target, p),
@@ -98,7 +99,7 @@ def _run_phases(cfg: Config, mode: str, actions: np.ndarray, seed: int) -> dict[
     for a in actions:
         t0 = clock()
         p = sim._pos
-        q, _ = _propose_move(p, a, v_max, slot_s)
+        q, _ = move_floats(p, a, v_max, slot_s)
         sim.t += 1
         target = sim.target_user()
         t1 = clock()

@@ -534,6 +534,73 @@ def scene_import_osm(
     _import("osm", file, out, opts, cfg)
 
 
+@app.command()
+def suites(
+    cities: int = typer.Option(20, min=1, help="held-out cities (or GU draws) per suite"),
+    measure: bool = typer.Option(
+        False, help="fly the fixed rule and the oracle now and keep the times (minutes)"
+    ),
+    only: str = typer.Option(None, help="comma-separated suites (default: all)"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+) -> None:
+    """List the scenario suites with their measured difficulty."""
+    import json
+
+    from skytwin.outputs import write_text
+    from skytwin.paths import results_dir
+    from skytwin.suites import SuiteError, load_suite, suite_names
+    from skytwin.suites.difficulty import geometry, load_measured, measured_path
+    from skytwin.suites.difficulty import measure as fly
+
+    names = [n.strip() for n in only.split(",")] if only else list(suite_names())
+    try:
+        chosen = [load_suite(n) for n in names]
+    except SuiteError as err:
+        fail(str(err))
+    rows = {}
+    for suite in chosen:
+        draws = min(cities, SCENE_SUITE_DRAWS) if suite.scene else cities
+        row = {"description": suite.description, "sources": list(suite.sources)}
+        row |= geometry(suite.config, draws, suite.scene)
+        if measure:
+            times = fly(suite.config, cities, suite.scene)
+            write_text(measured_path(results_dir(), suite.name), json.dumps(times, indent=2) + "\n")
+        row["measured"] = load_measured(results_dir(), suite.name)
+        rows[suite.name] = row
+    if as_json:
+        typer.echo(json.dumps(rows))
+        return
+    for name, row in rows.items():
+        typer.echo(_suite_line(name, row))
+
+
+SCENE_SUITE_DRAWS = 5
+"""GU draws the geometry of a suite on a shipped scene is listed over (loading is slow)."""
+
+
+def _suite_line(name: str, row: dict) -> str:
+    """One suite as text: description, geometry, measured times."""
+    text = (
+        f"{name}: {row['description']}\n  buildings above the ceiling "
+        f"{row['above_ceiling_share']:.0%}, schedule legs meeting one "
+        f"{row['legs_blocked_share']:.0%} ({row['cities']} cities)"
+    )
+    m = row["measured"]
+    if not m:
+        return text + "\n  mission times: not measured (skytwin suites --measure)"
+    from skytwin.suites.difficulty import FIXED_RULE, ORACLE
+
+    def part(method: str) -> str:
+        r = m[method]
+        t = r["mission_time_s_mean"]
+        return f"{method} {t:.1f} s ({r['completion_rate']:.0%})" if t else f"{method} -"
+
+    ratio = ""
+    if m[FIXED_RULE]["mission_time_s_mean"] and m[ORACLE]["mission_time_s_mean"]:
+        ratio = f", {m[FIXED_RULE]['mission_time_s_mean'] / m[ORACLE]['mission_time_s_mean']:.2f} x"
+    return text + f"\n  {part(FIXED_RULE)}, {part(ORACLE)}{ratio} ({m['cities']} cities)"
+
+
 def _experiments():
     """The figure registry (``skytwin.experiments``)."""
     from skytwin.experiments import registry

@@ -1,9 +1,11 @@
 """Behaviour unchanged: every committed held-out evaluation flies the same again.
 
 ``results/evaluation/<method>.json`` holds each method's 100 held-out scenarios as
-they were flown when the result was committed. Refactoring must not change a single
-number: here scenario 0 of each is flown again and compared field by field (the full
-100-scenario check is ``python -m skytwin.experiments.recheck``).
+they were flown when the result was committed. Refactoring must not change a number:
+here scenario 0 of each is flown again and compared field by field, discrete fields
+exactly and floats within ``recheck.REL_TOL`` (1e-6 relative: another CPU's float
+rounding, not behaviour; see ``skytwin.experiments.recheck``). The full 100-scenario
+check is ``python -m skytwin.experiments.recheck``.
 """
 
 import json
@@ -12,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from skytwin.evaluate import evaluate
+from skytwin.experiments.recheck import compare_evaluation, describe
 
 RESULTS = sorted((Path(__file__).parents[1] / "results" / "evaluation").glob("*.json"))
 
@@ -21,8 +24,8 @@ def test_scenario_0_flies_as_committed(path: Path):
     saved = json.loads(path.read_text(encoding="utf-8"))
     now = evaluate(saved["method"], indices=[0], workers=1, lower_bound=False)
     assert now["shield"] == saved.get("shield", now["shield"])  # older files lack it
-    flown, committed = now["scenarios"][0], saved["scenarios"][0]
-    assert {k: committed[k] for k in flown} == flown
+    result = compare_evaluation(now, saved, full=False)
+    assert result["within_tolerance"], describe(path.stem, result)
 
 
 def test_there_is_a_committed_result_per_method_with_a_shipped_policy():

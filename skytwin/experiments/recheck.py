@@ -1,52 +1,189 @@
-"""Fly every committed held-out evaluation again and compare it number for number.
+"""Fly every committed held-out evaluation again and compare it with what was committed.
 
-``python -m skytwin.experiments.recheck [--seeds 0:100]``: for each
-``results/evaluation/<method>.json``, the method is flown again on the same scenarios
-(one process, one torch thread) and its aggregate and every per-scenario row are
-compared with the committed ones (the keys both have). Prints one line per method and,
-last, a JSON object ``{method: {"aggregate_equal", "scenarios_equal"}}``; exits 1 when
-anything differs. The suite's ``tests/test_behaviour_unchanged.py`` does the same for
-scenario 0 only.
+``python -m skytwin.experiments.recheck [--seeds 0:100] [--folder DIR]``: for each
+``<folder>/<method>.json`` the method is flown again on the same scenarios (one process,
+one torch thread) and its aggregate and every per-scenario row are compared with the
+committed ones (the keys both have).
+
+How numbers are compared (:func:`field_differences`): discrete fields (integers,
+booleans, strings, None: slots, GUs served, crashes, averted moves, completion)
+exactly; floats (return, path length, mission time) within a relative tolerance, NaN
+equal to NaN:
+
+- learned methods :data:`REL_TOL_LEARNED` = 1e-2. A policy network's float32 arithmetic
+  rounds differently on another CPU (MKL / oneDNN / ATen pick other kernels: AVX-512,
+  AVX2, plain x86-64, arm64), about 1e-7 relative per action; the closed loop of a
+  deterministic policy over up to 500 slots amplifies it. Measured with
+  ``ATEN_CPU_CAPABILITY=default MKL_CBWR=COMPATIBLE DNNL_MAX_CPU_ISA=SSE41`` against
+  the committed numbers: 6e-9 to 2.6e-7 for most policies, 9.2e-4 (return) and 1.8e-4
+  (path, 2.7 m of 15.6 km) for ``dt-td3``, which wanders for 500 slots; every discrete
+  field equal. 1e-2 leaves a tenfold margin; a change of behaviour shows in the
+  discrete fields, which stay exact.
+- planners and scripted methods :data:`REL_TOL` = 1e-9 (no network; only numpy's
+  summation order may differ between CPUs).
+
+A difference within the tolerance is reported but is not a failure.
+
+Prints one line per method (equal / within tolerance / DIFFERENT, with the fields and
+scenarios that differ and the largest relative difference) and, last, a JSON object
+``{method: {"aggregate_equal", "scenarios_equal", "within_tolerance", "differences"}}``.
+Exit code 0 when every difference is a float within tolerance, 1 otherwise, 2 when the
+folder holds no evaluation (an installed skytwin has none: pass ``--folder``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
+from typing import Any
 
-from skytwin.evaluate import evaluate, parse_seeds
-from skytwin.paths import results_dir
-from skytwin.threads import set_torch_threads
+REL_TOL = 1e-9
+"""Relative tolerance of a float field of a planner or scripted method."""
+REL_TOL_LEARNED = 1e-2
+"""Relative tolerance of a float field of a learned method (see the module docstring)."""
+ABS_TOL = 1e-9
+"""Absolute tolerance, for floats that are zero or nearly so."""
 
 
-def recheck(folder: Path, seeds: range) -> dict[str, dict[str, bool]]:
-    """method -> whether its aggregate and its scenario rows are as committed."""
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def value_difference(now: Any, saved: Any) -> float | None:
+    """How two committed values differ: 0.0 when equal, None for a discrete difference.
+
+    Two numbers of which at least one is a float compare as floats (their relative
+    difference; NaN equals NaN, a NaN against a number is discrete); anything else
+    (integers, booleans, strings, None) compares exactly.
+    """
+    if not (_number(now) and _number(saved) and float in (type(now), type(saved))):
+        same_kind = isinstance(now, bool) == isinstance(saved, bool)
+        return 0.0 if same_kind and now == saved else None
+    a, b = float(now), float(saved)
+    if math.isnan(a) or math.isnan(b):
+        return 0.0 if math.isnan(a) and math.isnan(b) else None
+    return 0.0 if a == b else abs(a - b) / max(abs(a), abs(b))
+
+
+def field_differences(now: dict, saved: dict) -> dict[str, dict]:
+    """The fields of ``now`` whose value differs in ``saved`` (keys both have).
+
+    Returns:
+        ``{field: {"now", "saved", "relative"}}``: ``relative`` the relative difference of
+        two floats (None for a discrete difference); empty when all are equal.
+    """
+    out = {}
+    for key, value in now.items():
+        if key not in saved:
+            continue
+        rel = value_difference(value, saved[key])
+        if rel != 0.0:
+            out[key] = {"now": value, "saved": saved[key], "relative": rel}
+    return out
+
+
+def within_tolerance(differences: dict[str, dict], rel_tol: float = REL_TOL) -> bool:
+    """True when every difference is a float within ``rel_tol`` (or :data:`ABS_TOL`)."""
+    for d in differences.values():
+        if d["relative"] is None:
+            return False
+        if d["relative"] > rel_tol and abs(float(d["now"]) - float(d["saved"])) > ABS_TOL:
+            return False
+    return True
+
+
+def tolerance_of(method: str) -> float:
+    """The relative float tolerance of ``method``'s evaluations (learned or not)."""
+    from skytwin.methods import get_method
+
+    return REL_TOL_LEARNED if get_method(method).learned else REL_TOL
+
+
+def compare_evaluation(now: dict, saved: dict, full: bool) -> dict[str, Any]:
+    """The differences between a flown evaluation and the committed one.
+
+    Args:
+        now: the evaluation flown again.
+        saved: the committed evaluation (its ``method`` sets the tolerance).
+        full: whether every committed scenario was flown (else the aggregate is skipped).
+    """
+    rel_tol = tolerance_of(saved["method"])
+    rows = {}
+    for n, s in zip(now["scenarios"], saved["scenarios"], strict=False):
+        diff = field_differences(n, s)
+        if diff:
+            rows[str(n.get("scenario", len(rows)))] = diff
+    agg = field_differences(now["aggregate"], saved["aggregate"]) if full else {}
+    ok = within_tolerance(agg, rel_tol) and all(within_tolerance(d, rel_tol) for d in rows.values())
+    return {
+        "aggregate_equal": not agg,
+        "scenarios_equal": not rows,
+        "within_tolerance": ok,
+        "rel_tol": rel_tol,
+        "differences": {"aggregate": agg, "scenarios": rows},
+    }
+
+
+def describe(name: str, result: dict) -> str:
+    """One line: the method, and what differs by how much."""
+    if result["aggregate_equal"] and result["scenarios_equal"]:
+        return f"{name}: equal"
+    diffs = result["differences"]
+    fields = sorted({f for d in diffs["scenarios"].values() for f in d} | set(diffs["aggregate"]))
+    rels = [
+        d["relative"]
+        for block in (diffs["aggregate"], *diffs["scenarios"].values())
+        for d in block.values()
+    ]
+    worst = "a discrete change" if None in rels else f"largest relative {max(rels):.1e}"
+    verdict = "within tolerance" if result["within_tolerance"] else "DIFFERENT"
+    scen = ", ".join(list(diffs["scenarios"])[:8]) + (" ..." if len(diffs["scenarios"]) > 8 else "")
+    return (
+        f"{name}: {verdict} ({worst}; fields {', '.join(fields)}; "
+        f"scenarios {scen or '-'}{'; aggregate' if diffs['aggregate'] else ''})"
+    )
+
+
+def recheck(folder: Path, seeds: range) -> dict[str, dict]:
+    """method -> :func:`compare_evaluation` of its committed evaluation flown again."""
+    from skytwin.evaluate import evaluate
+
     out = {}
     for path in sorted(folder.glob("*.json")):
         saved = json.loads(path.read_text(encoding="utf-8"))
         now = evaluate(saved["method"], indices=seeds, workers=1, lower_bound=False)
-        rows = zip(now["scenarios"], saved["scenarios"], strict=False)
-        same_rows = all({k: s[k] for k in n} == n for n, s in rows)
-        keys = [k for k in now["aggregate"] if k in saved["aggregate"]]
         full = len(seeds) == len(saved["scenarios"])
-        same_agg = all(now["aggregate"][k] == saved["aggregate"][k] for k in keys) or not full
-        out[path.stem] = {"aggregate_equal": same_agg, "scenarios_equal": same_rows}
-        print(path.stem, same_agg, same_rows, flush=True)
+        out[path.stem] = compare_evaluation(now, saved, full)
+        print(describe(path.stem, out[path.stem]), flush=True)
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry; returns the exit code (see the module docstring)."""
+    from skytwin.evaluate import parse_seeds
+    from skytwin.paths import results_dir
+    from skytwin.threads import set_torch_threads
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0:100")
     parser.add_argument("--folder", default=str(results_dir() / "evaluation"))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    folder = Path(args.folder)
+    if not any(folder.glob("*.json")):
+        print(f"error: --folder {str(folder)!r} holds no evaluation (*.json)", file=sys.stderr)
+        return 2
     set_torch_threads(1)
-    result = recheck(Path(args.folder), parse_seeds(args.seeds))
+    try:
+        result = recheck(folder, parse_seeds(args.seeds))
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print(json.dumps(result))
-    sys.exit(0 if all(all(v.values()) for v in result.values()) else 1)
+    return 0 if all(v["within_tolerance"] for v in result.values()) else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

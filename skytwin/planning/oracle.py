@@ -94,6 +94,25 @@ def plan_oracle(
     return best
 
 
+def reachable_users(cfg: Config, scene: Scene, altitudes_m, fade_margin_db: float = 2.0) -> list:
+    """The largest set of GUs that all have a service point at one altitude.
+
+    Over ``altitudes_m``; a GU hemmed in by buildings above the ceiling may have none.
+    """
+    boxes = height_boxes(height_map_m(scene, cfg.area), cfg.area)
+    los_boxes = (scene.box_min_m - LOS_PAD_M, scene.box_max_m + LOS_PAD_M)
+    best: list = []
+    for z in cruise_altitudes_m(cfg, altitudes_m):
+        plan = AltitudePlan(cfg, boxes, z, 1.0)
+        ok = [
+            k
+            for k, u in enumerate(scene.users_m)
+            if len(_cands(plan, cfg, u, los_boxes, fade_margin_db, COARSE).slots) > 0
+        ]
+        best = ok if len(ok) > len(best) else best
+    return best
+
+
 def fallback_altitudes_m(cfg: Config) -> list[float]:
     """Every ``FALLBACK_STEP_M`` from z_min to z_max (the second try of :func:`plan_oracle`)."""
     z = np.arange(cfg.uav.z_min_m + FALLBACK_STEP_M, cfg.uav.z_max_m, FALLBACK_STEP_M)

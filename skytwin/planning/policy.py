@@ -2,7 +2,8 @@
 
 These thin adapters read the simulator behind the env (``env.unwrapped.sim``); the
 planning itself is numpy-only. ``planner-oracle`` reads the true city (``sim.scene``),
-``planner-twin`` only the twin map. Both fly under the env's shield like any policy.
+``planner-twin`` and ``planner-free`` only the twin map. All fly under the env's shield
+like any policy.
 """
 
 from __future__ import annotations
@@ -12,12 +13,13 @@ from typing import Any
 import numpy as np
 
 from skytwin.config import Config
+from skytwin.planning.freespace import FreeSpaceReplanner
 from skytwin.planning.guard import Guard
 from skytwin.planning.oracle import RouteFollower, plan_oracle
 from skytwin.planning.twin import TwinReplanner
 from skytwin.policy import Policy
 
-PLANNERS = ("planner-oracle", "planner-twin")
+PLANNERS = ("planner-oracle", "planner-twin", "planner-free")
 
 
 def _sim(env: Any) -> Any:
@@ -43,9 +45,14 @@ class OraclePlanner:
         self.follower: RouteFollower | None = None
 
     def reset(self, env: Any) -> None:
-        """Plan the whole mission on the true city of the env's episode."""
+        """Plan the whole mission on the true city of the env's episode.
+
+        When no altitude gives every GU a service point (a GU hemmed in by buildings
+        above the ceiling), the route serves the GUs that have one and the mission
+        fails honestly (:func:`plan_reachable`), instead of the evaluation stopping.
+        """
         sim = _sim(env)
-        route = plan_oracle(sim.cfg, sim.scene, **self.plan_kwargs)
+        route = plan_reachable(sim.cfg, sim.scene, **self.plan_kwargs)
         self.follower = RouteFollower(route, sim.cfg.uav.v_max_mps * sim.cfg.slot.slot_s)
         self.guard = Guard(sim.cfg, sim.shield_mode)
 
@@ -55,6 +62,28 @@ class OraclePlanner:
         if self.follower is None:
             raise ValueError("call reset(env) before act()")
         return self.guard.action(sim, self.follower.target_point(sim.position_m, sim.served))
+
+
+def plan_reachable(cfg: Config, scene: Any, **plan_kwargs: Any) -> Any:
+    """:func:`plan_oracle`, or the oracle's route over the GUs that can be served.
+
+    When some GU has no reachable service point, the route serves the others (visits
+    renumbered to the scene's GU indices).
+    """
+    from skytwin.planning.oracle import fallback_altitudes_m, reachable_users
+    from skytwin.world.scene import Scene
+
+    try:
+        return plan_oracle(cfg, scene, **plan_kwargs)
+    except ValueError:
+        keep = reachable_users(cfg, scene, fallback_altitudes_m(cfg))
+        if not keep:
+            raise
+        sub = Scene(scene.box_min_m, scene.box_max_m, scene.users_m[keep], scene.seed)
+        route = plan_oracle(cfg, sub, **plan_kwargs)
+        for visit in route.visits:
+            visit.user = keep[visit.user]
+        return route
 
 
 class TwinPlanner:
@@ -90,6 +119,33 @@ class TwinPlanner:
         return self.guard.action(sim, self.core.target_point(sim))
 
 
+class FreeSpacePlanner(TwinPlanner):
+    """Free-space replanner (``planner-free``); see :mod:`skytwin.planning.freespace`.
+
+    Executes in the env's own shield view (``twin``: unknown cells free; ``strict``:
+    never into an unsensed cell), where :class:`TwinPlanner` is always strict.
+    """
+
+    name = "planner-free"
+
+    def reset(self, env: Any) -> None:
+        """Start an episode with an empty plan, guarded in the env's shield view."""
+        sim = _sim(env)
+        self.core = FreeSpaceReplanner(sim.cfg, sim.scene.users_m, **self.kwargs)
+        self.guard = Guard(sim.cfg, sim.shield_mode)
+
+    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
+        """Below the sensor horizon climb straight up first; then follow the plan."""
+        sim = _sim(env)
+        if self.core is None:
+            raise ValueError("call reset(env) before act()")
+        floor = min(self.core.altitudes_m)
+        pos = np.asarray(sim.position_m, dtype=float)
+        if pos[2] < floor - 1.0 and sim.target_user() >= 0:
+            return self.guard.action(sim, pos + np.array([0.0, 0.0, floor - pos[2]]))
+        return super().act(obs, env)
+
+
 def make_planner(name: str, cfg: Config) -> Policy:
     """The planner policy ``name`` (one of :data:`PLANNERS`) for config ``cfg``.
 
@@ -100,4 +156,6 @@ def make_planner(name: str, cfg: Config) -> Policy:
         return OraclePlanner(cfg)
     if name == "planner-twin":
         return TwinPlanner(cfg)
+    if name == "planner-free":
+        return FreeSpacePlanner(cfg)
     raise ValueError(f"unknown planner {name!r}; allowed: {', '.join(PLANNERS)}")
