@@ -1,0 +1,176 @@
+"""Suites, seed blocks, the crash rule, the progress reward, ego-link and planner-free."""
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import gymnasium
+import numpy as np
+import pytest
+
+import skytwin.env  # noqa: F401  (registers skytwin/Lawn-v0)
+from skytwin.config import Config, ConfigError
+from skytwin.env.progress_reward import (
+    APPROACH_WEIGHT,
+    BLOCKED_COST,
+    CRASH_COST,
+    TIME_COST,
+    progress_reward,
+)
+from skytwin.evaluate import heldout_seed
+from skytwin.methods import get_method, make_env
+from skytwin.seeds import BLOCK_SIZE, SPLIT_SIZE, split_base
+from skytwin.suites import SuiteError, load_suite, suite_config, suite_names
+from skytwin.world.city import scene_from_seed
+
+
+def test_paper_suite_is_the_default_config_bit_for_bit():
+    assert load_suite("paper").config == Config()
+    assert suite_config(None) == Config()
+
+
+def test_the_named_suites_exist_and_say_where_their_numbers_come_from():
+    assert {"paper", "heavy", "regulated", "regulated-heavy", "helsinki-heavy"} <= set(
+        suite_names()
+    )
+    for name in suite_names():
+        suite = load_suite(name)
+        assert suite.description and suite.sources
+
+
+def test_hard_suite_values():
+    cfg = load_suite("regulated-heavy").config
+    assert (cfg.uav.z_max_m, cfg.city.obstacle_ratio, cfg.mission.data_mbit) == (120.0, 0.10, 50.0)
+    assert cfg.uav.on_crash == "end"
+    assert load_suite("helsinki-heavy").scene == "helsinki"
+
+
+def test_unknown_suite_suggests_the_closest():
+    with pytest.raises(SuiteError, match="did you mean 'regulated-heavy'"):
+        load_suite("regulated-hevy")
+
+
+def test_set_applies_on_top_of_a_suite():
+    cfg = suite_config("heavy", {"mission.n_users": 5})
+    assert (cfg.mission.n_users, cfg.mission.data_mbit) == (5, 50.0)
+
+
+def test_every_suite_has_its_own_seed_block():
+    blocks = [load_suite(n).config.mission.seed_block for n in suite_names()]
+    assert len(set(blocks)) == len(blocks) and load_suite("paper").config.mission.seed_block == 0
+
+
+def test_seed_blocks_are_disjoint_and_block_0_is_today():
+    assert split_base("evaluation") == SPLIT_SIZE and split_base("validation") == 3 * SPLIT_SIZE
+    bases = {
+        (s, b): split_base(s, b) for s in ("evaluation", "mission", "validation") for b in range(4)
+    }
+    starts = sorted(bases.values())
+    assert all(b - a >= SPLIT_SIZE for a, b in zip(starts, starts[1:], strict=False))
+    assert split_base("evaluation", 1) == split_base("evaluation") + BLOCK_SIZE
+    assert heldout_seed(Config(), 7) == 10**6 + 7
+
+
+def test_on_crash_end_terminates_and_stay_goes_on():
+    with pytest.raises(ConfigError, match="on_crash"):
+        Config().override({"uav.on_crash": "explode"})
+    scene = scene_from_seed(Config(), 10**6)
+    target = scene.box_min_m[0] + (scene.box_max_m[0] - scene.box_min_m[0]) / 2
+    for rule, expect_end in (("end", True), ("stay", False)):
+        cfg = Config().override({"uav.on_crash": rule})
+        env = gymnasium.make("skytwin/Lawn-v0", shield="snapshot", config=cfg).unwrapped
+        env.reset(seed=0, options={"scene": scene})
+        env.sim._pos = (float(target[0]) - 30.0, float(target[1]), 30.0)  # beside the wall
+        crashed = ended = False
+        for _ in range(5):
+            _, _, term, _, info = env.step(np.array([0.0, 0.0, -1.0], dtype=np.float32))
+            crashed |= info["crash"]
+            if info["crash"]:
+                ended = term
+                break
+        assert crashed and ended is expect_end
+
+
+def _outcome(**kw):
+    base = dict(
+        target_dist_before_m=100.0,
+        target_dist_after_m=52.0,
+        bits=0.0,
+        served_user=-1,
+        averted=False,
+        crash=False,
+    )
+    return SimpleNamespace(**(base | kw))
+
+
+def test_progress_reward_closed_form():
+    step = 48.0
+    r = progress_reward(_outcome(), 0.0, 50e6, step)
+    assert math.isclose(r, APPROACH_WEIGHT * 48.0 / step - TIME_COST)
+    r = progress_reward(_outcome(bits=20e6, served_user=3), 10e6, 50e6, step)
+    assert math.isclose(r, 10e6 / 50e6 + APPROACH_WEIGHT - TIME_COST)  # capped at the need
+    blocked = progress_reward(_outcome(averted=True, target_dist_after_m=100.0), 0.0, 50e6, step)
+    assert math.isclose(blocked, -TIME_COST - BLOCKED_COST)
+    crash = progress_reward(_outcome(crash=True, target_dist_after_m=100.0), 0.0, 50e6, step)
+    assert math.isclose(crash, -TIME_COST - CRASH_COST)
+    no_target = progress_reward(_outcome(target_dist_before_m=math.nan), 0.0, 50e6, step)
+    assert math.isclose(no_target, -TIME_COST)
+
+
+def test_a_mission_sums_its_data_to_k_under_the_progress_reward():
+    cfg = suite_config("heavy", {"uav.on_crash": "stay"})
+    env = make_env(get_method("scripted-ego-link"), cfg)
+    obs, _ = env.reset(seed=3, options={"scene": scene_from_seed(cfg, 10**6 + 3)})
+    from skytwin.env.progress_reward import useful_bits
+
+    data = 0.0
+    for _ in range(500):
+        obs, _, term, trunc, info = env.step(np.array([1.0, -1.0, 0.0], dtype=np.float32))
+        data += useful_bits(env.unwrapped.sim, env.unwrapped.last_outcome) / 50e6
+        if term or trunc:
+            break
+    assert info["completed"] and math.isclose(data, cfg.mission.n_users)
+
+
+def test_ego_link_state_adds_three_entries_in_bounds():
+    from skytwin.env.ego_state import ego_dim
+
+    cfg = suite_config("regulated-heavy")
+    env = make_env(get_method("dt-td3-ego-link"), cfg)
+    obs, _ = env.reset(seed=0, options={"scene": scene_from_seed(cfg, heldout_seed(cfg, 0))})
+    assert obs.shape == (ego_dim(link=True),) == (ego_dim() + 3,)
+    assert obs[-3:].tolist() == [1.0, -1.0, -1.0]  # all data left, nobody served yet
+    served_rates = []
+    for _ in range(60):
+        obs, *_ = env.step(np.array([1.0, -1.0, 0.0], dtype=np.float32))
+        assert np.all(np.abs(obs) <= 1.0)
+        served_rates.append(obs[-2])
+    assert max(served_rates) > -1.0  # some slot served a GU and reported its rate
+
+
+def test_ego_link_methods_are_one_family_with_a_yardstick():
+    from skytwin.methods import paired, yardstick
+
+    assert yardstick(get_method("dt-td3-ego-link")).name == "scripted-ego-link"
+    assert ("dt-td3-ego-link", "td3-ego-link") in paired("shield", "twin", "snapshot")
+    assert ("dt-td3-ego-link", "dt-ddpg-ego-link") in paired("algo", "td3", "ddpg")
+    assert dataclasses.replace(get_method("dt-td3"), reward="progress").faithful is False
+
+
+def test_planner_free_completes_a_hard_city_without_crashing():
+    from skytwin.evaluate import evaluate
+
+    cfg = suite_config("regulated-heavy")
+    for name in ("planner-free", "planner-free-strict"):
+        agg = evaluate(name, cfg, [0], workers=1, lower_bound=False)["aggregate"]
+        assert agg["crash_free_rate"] == 1.0 and agg["completion_rate"] == 1.0
+
+
+def test_horizon_altitude_keeps_a_slot_inside_the_sensed_disk():
+    from skytwin.planning.freespace import horizon_altitude_m
+
+    cfg = Config()
+    z = horizon_altitude_m(cfg)
+    reach = z * math.tan(cfg.radio.beta_sen_rad)
+    assert reach >= cfg.uav.v_max_mps * cfg.slot.slot_s + cfg.uav.clearance_m
+    assert 100.0 < z < 120.0
