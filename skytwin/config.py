@@ -388,7 +388,10 @@ class Config(_Validated):
             *parents, leaf = dotted.split(".")
             for part in parents:
                 if part not in node or not isinstance(node[part], dict):
-                    raise ConfigError(f"unknown config section {dotted!r}")
+                    sections = sorted(k for k, v in node.items() if isinstance(v, dict))
+                    raise ConfigError(
+                        f"unknown config section {part!r} in {dotted!r}; known: {sections}"
+                    )
                 node = node[part]
             if leaf not in node:
                 raise ConfigError(f"unknown config key {dotted!r}; known: {sorted(node)}")

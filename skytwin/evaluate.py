@@ -51,13 +51,16 @@ def parse_seeds(text: str, option: str = "--seeds") -> range:
     Raises:
         ValueError: unless 0 <= A < B are integers.
     """
+    from skytwin.seeds import SPLIT_SIZE
+
+    allowed = f"must be A:B (scenarios A..B-1) or one index A, integers 0 <= A < B <= {SPLIT_SIZE}"
     parts = text.split(":")
     try:
         lo, hi = (int(parts[0]), int(parts[0]) + 1) if len(parts) == 1 else map(int, parts)
     except ValueError:
-        raise ValueError(f"{option} {text!r} must be A:B with integers 0 <= A < B") from None
-    if len(parts) > 2 or not 0 <= lo < hi:
-        raise ValueError(f"{option} {text!r} must be A:B with integers 0 <= A < B")
+        raise ValueError(f"{option} {text!r} {allowed}") from None
+    if len(parts) > 2 or not 0 <= lo < hi <= SPLIT_SIZE:
+        raise ValueError(f"{option} {text!r} {allowed}")
     return range(lo, hi)
 
 

@@ -342,7 +342,11 @@ def get_method(name: str) -> Method:
         MethodError: for an unknown name; the message lists the known ones.
     """
     if name not in METHODS:
-        raise MethodError(f"unknown method {name!r}; known: {', '.join(METHODS)}")
+        import difflib
+
+        close = difflib.get_close_matches(name, list(METHODS), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise MethodError(f"unknown method {name!r}{hint} (known: {', '.join(METHODS)})")
     return METHODS[name]
 
 

@@ -35,7 +35,16 @@ import numpy as np
 import torch
 
 from skytwin.agents.checkpoint import save_checkpoint, save_policy
-from skytwin.agents.logbook import CHECKPOINT, EVAL_CSV, POLICY, TRAIN_CSV, RunLog, episode_row
+from skytwin.agents.logbook import (
+    CHECKPOINT,
+    EVAL_CSV,
+    POLICY,
+    TRAIN_CSV,
+    RunLock,
+    RunLockedError,
+    RunLog,
+    episode_row,
+)
 from skytwin.config import Config, to_dict
 from skytwin.methods import Method
 from skytwin.seeds import VALIDATION_SEED_BASE, split_base
@@ -339,21 +348,52 @@ def train_method(
     """
     from skytwin.outputs import prepare_dir
 
-    out = prepare_dir(out)
     cfg = cfg or Config()
     changes: list[str] = []
-    if resume:
-        state = _resume_state(out)
+    out = Path(out)
+    if out.exists():
+        prepare_dir(out)  # an existing file or unwritable folder: refused, nothing created
+    state = _resume_state(out) if resume else None
+    if state is not None:
         now = run_identity(method, spec, cfg)
         changes = _check_resume(_saved_identity(state, out), now, out, allow_changes)
-        spec = _resumed_spec(spec, state)
     elif (out / CHECKPOINT).exists():
         raise TrainingError(f"{out} already holds a run; pass --resume or choose another --out")
+    _check_steps(method, spec, cfg, state, out)
+    out = prepare_dir(out)  # every check passed: only now is the folder made
+    if state is not None:
+        spec = _resumed_spec(spec, state)
+    try:
+        with RunLock(out):
+            return _train_locked(method, spec, out, cfg, state, changes)
+    except RunLockedError as err:
+        raise TrainingError(str(err)) from None
+
+
+def _check_steps(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> None:
+    """Refuse a run that would take no update, or a resume already at ``spec.steps``."""
+    if state is not None:
+        step = int(state["counters"]["step"])
+        if spec.steps <= step:
+            raise TrainingError(
+                f"--steps {spec.steps}: the run in {out} is already at step {step}; pass "
+                f"--steps above it to go on"
+            )
+        return
+    starts = td3_config(method, spec, cfg).learning_starts
+    if spec.steps <= starts:
+        raise TrainingError(
+            f"--steps {spec.steps} <= learning starts {starts}: the run would take no update; "
+            f"pass more --steps or a smaller --learning-starts"
+        )
+
+
+def _train_locked(method, spec, out: Path, cfg: Config, state, changes) -> dict[str, Any]:
     run = _Run(method, spec, out, cfg)
-    if resume:
+    if state is not None:
         run.restore(state)
         run.resumed_changes = changes
-    logs = RunLog(out, *(run.counters.episode if resume else None,) * 2)
+    logs = RunLog(out, *(run.counters.episode if state is not None else None,) * 2)
     try:
         _loop(run, logs)
     except KeyboardInterrupt:
@@ -375,7 +415,7 @@ def _interrupted(run: _Run, out: Path) -> str:
     return (
         f"interrupted at step {run.learner.step}; checkpoint {out / 'checkpoint.pt'} "
         f"(step {run.checkpointed_step}); go on with: skytwin train --method "
-        f"{run.method.name} --out {out} --resume"
+        f"{run.method.name} --out {out} --steps {run.spec.steps} --resume"
     )
 
 

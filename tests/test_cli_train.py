@@ -163,8 +163,49 @@ def test_an_interrupted_run_checkpoints_and_says_how_to_go_on(tmp_path, monkeypa
     assert result.exit_code == 130
     run = tmp_path / "run"
     assert f"checkpoint {run / 'checkpoint.pt'} (step 47)" in result.stderr
-    assert f"--out {run} --resume" in result.stderr
+    assert f"--out {run} --steps 200 --resume" in result.stderr  # as printed, it goes on
     monkeypatch.setattr(training._Run, "episode", episode)
     resumed = _train(run, config, 80, "--resume")
     assert resumed.exit_code == 0, resumed.output
     assert json.loads((run / "policy.json").read_text())["steps"] == 80
+
+
+def test_a_run_that_would_take_no_update_is_refused_and_leaves_no_folder(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    none = _train(tmp_path / "none", config, 20, "--learning-starts", "30")
+    assert none.exit_code == 2 and "would take no update" in none.output
+    assert not (tmp_path / "none").exists()
+
+
+def test_resume_below_the_runs_step_is_refused(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    assert _train(tmp_path / "run", config, 80).exit_code == 0
+    below = _train(tmp_path / "run", config, 40, "--resume")
+    assert below.exit_code == 2 and "already at step 80" in below.output
+
+
+def test_a_second_training_into_a_locked_folder_refuses_naming_the_first(tmp_path):
+    import os
+    import subprocess
+
+    from skytwin.agents.logbook import LOCK, RunLock, RunLockedError
+
+    run = tmp_path / "run"
+    run.mkdir()
+    sleeper = subprocess.Popen(["sleep", "30"])
+    try:
+        (run / LOCK).write_text(f"{sleeper.pid}\n")
+        config = tmp_path / "short.toml"
+        config.write_text(SHORT)
+        busy = _train(run, config, 80)
+        assert busy.exit_code == 2 and f"process {sleeper.pid}" in busy.output
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    with RunLock(run):  # the owner is gone: the stale lock is taken over
+        assert (run / LOCK).read_text().strip() == str(os.getpid())
+        with pytest.raises(RunLockedError), RunLock(run):
+            pass
+    assert not (run / LOCK).exists()

@@ -59,13 +59,17 @@ def load_checkpoint(path: str | Path, required: Iterable[str] = ()) -> dict[str,
             lacks a required key; the message names the path and the problem.
     """
     path = Path(path)
+    if path.is_dir():
+        raise CheckpointError(path, "is a folder, not a checkpoint or policy file")
     if not path.is_file():
         raise CheckpointError(path, "no such file (nothing to load or resume from)")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a damaged file
         raise CheckpointError(
-            path, f"corrupt, truncated or not a checkpoint ({_first_sentence(err)})"
+            path,
+            "corrupt, truncated or not a checkpoint written by skytwin "
+            f"(torch.load: {_first_sentence(err)})",
         ) from err
     if not isinstance(state, dict):
         raise CheckpointError(path, f"holds a {type(state).__name__}, not a checkpoint dict")

@@ -10,7 +10,9 @@ holds:
     ``tb/``: TensorBoard scalars, tagged ``train/*`` and ``eval/*`` as the CSVs;
     ``checkpoint.pt``: the whole run state, written atomically;
     ``policy.pt``: the trained actor (``TD3Agent.save_policy``; ``skytwin.methods.
-        load_agent_policy`` flies it).
+        load_agent_policy`` flies it);
+    ``.lock``: while a training runs, its process id (:class:`RunLock`): a second
+        training into the same folder refuses instead of interleaving the files.
 
 On resume every CSV keeps its rows up to the checkpoint's episode and drops the later
 ones (the resumed run writes them again), and TensorBoard purges the later events, so
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -133,3 +136,61 @@ class RunLog:
     def close(self) -> None:
         """Flush TensorBoard."""
         self.tb.close()
+
+
+LOCK = ".lock"
+"""The run folder's lock file: the process id of the training that holds it."""
+
+
+class RunLockedError(RuntimeError):
+    """The run folder is in use by another training."""
+
+
+class RunLock:
+    """One training at a time in a run folder: ``out/.lock`` holds the owner's process id.
+
+    A second training into the same folder refuses, naming the first's process; a lock
+    left by a process that no longer runs (killed) is taken over.
+    """
+
+    def __init__(self, out: Path) -> None:
+        self.path = Path(out) / LOCK
+
+    def __enter__(self) -> RunLock:
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                owner = _lock_owner(self.path)
+                if owner is not None and _alive(owner):
+                    raise RunLockedError(
+                        f"{self.path.parent} is in use by another training (process {owner}); "
+                        f"wait for it or choose another --out"
+                    ) from None
+                self.path.unlink(missing_ok=True)  # stale: its process is gone
+                continue
+            with os.fdopen(fd, "w") as f:
+                f.write(f"{os.getpid()}\n")
+            return self
+        raise RunLockedError(f"cannot lock {self.path.parent}")
+
+    def __exit__(self, *exc: object) -> None:
+        if _lock_owner(self.path) == os.getpid():
+            self.path.unlink(missing_ok=True)
+
+
+def _lock_owner(path: Path) -> int | None:
+    try:
+        return int(path.read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -89,12 +89,76 @@ def read_geojson(path: str | Path) -> list[dict[str, Any]]:
 
 
 def parse_height_m(props: dict[str, Any], ceiling_m: float) -> tuple[float, str]:
-    """A building's height [m] from its properties, and which rule gave it."""
+    """A building's height [m] from its properties, and which rule gave it.
+
+    Raises:
+        SceneFileError: a numeric ``height`` or ``building:levels`` that is zero or
+            negative (a building must stand; silently using the fallback would hide it).
+    """
     for key, scale, rule in (("height", 1.0, "height"), ("building:levels", STOREY_M, "levels")):
-        value = _leading_number(props.get(key))
+        raw = props.get(key)
+        if isinstance(raw, (int, float)) and not isinstance(raw, bool) and raw <= 0:
+            raise SceneFileError(f"building {key} = {raw!r}: must be > 0 (or left out)")
+        value = _leading_number(raw)
         if value is not None and value > 0:
             return min(value * scale, ceiling_m), rule
     return min(FALLBACK_HEIGHT_M, ceiling_m), "fallback"
+
+
+GEOMETRY_TYPES = ("Polygon", "MultiPolygon", "Point")
+
+
+def _flat(value: Any) -> Iterable[Any]:
+    """Every leaf of nested coordinate lists."""
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _flat(v)
+    else:
+        yield value
+
+
+def _finite_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def checked_features(features: Sequence[Any]) -> tuple[list[dict[str, Any]], int]:
+    """The features that have a geometry, each checked; and how many had none.
+
+    A feature with ``"geometry": null`` is valid GeoJSON (an unlocated feature) and is
+    skipped (counted in the scene's source).
+
+    Raises:
+        SceneFileError: no feature at all, a feature that is not an object, a geometry
+            of another type or with non-finite or malformed coordinates (naming it).
+    """
+    if not features:
+        raise SceneFileError("the GeoJSON holds no feature (an empty FeatureCollection)")
+    kept, skipped = [], 0
+    for i, f in enumerate(features):
+        if not isinstance(f, dict):
+            raise SceneFileError(f"feature {i} is a {type(f).__name__}, not a GeoJSON object")
+        geom = f.get("geometry")
+        if geom is None:
+            skipped += 1
+            continue
+        kind = geom.get("type") if isinstance(geom, dict) else None
+        if kind not in GEOMETRY_TYPES:
+            raise SceneFileError(
+                f"feature {i}: geometry type {kind!r}; allowed: {', '.join(GEOMETRY_TYPES)}"
+            )
+        numbers = list(_flat(geom.get("coordinates")))
+        if not numbers or not all(_finite_number(v) for v in numbers):
+            raise SceneFileError(f"feature {i}: a {kind} coordinate is missing or not finite")
+        try:
+            _coords(geom)
+        except Exception as err:  # shapely raises several types for malformed input
+            raise SceneFileError(f"feature {i}: malformed {kind} coordinates ({err})") from None
+        if isinstance(f.get("properties"), (list, str, int, float)):
+            raise SceneFileError(f"feature {i}: properties must be an object or null")
+        kept.append(f)
+    if not kept:
+        raise SceneFileError(f"none of the {len(features)} features has a geometry")
+    return kept, skipped
 
 
 def _leading_number(value: Any) -> float | None:
@@ -160,6 +224,7 @@ def import_features(
     Raises:
         SceneFileError: no building in the window, a bad option, an unflyable result.
     """
+    features, skipped = checked_features(features)
     project, crs, ref = _projector(features, options)
     footprints, points = _collect(features, project)
     window, shift = _window(footprints, options)
@@ -190,6 +255,7 @@ def import_features(
     src |= {"reference_lonlat": list(ref)} if ref is not None else {}
     src |= {"attribution": options.attribution} if options.attribution else {}
     src |= {"moved": moved} if moved else {}
+    src |= {"skipped_without_geometry": skipped} if skipped else {}
     sf = dataclasses.replace(draft, users_m=_gus(points, window, shift, lo, hi), source=src)
     if not len(sf.users_m):
         sf = draw_users(sf, cfg, options.n_users or cfg.mission.n_users, options.gu_seed)
