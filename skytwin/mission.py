@@ -11,7 +11,13 @@ Writes into the output folder:
 - ``trajectory_3d.png``: the same in 3-D;
 - ``twin_map.png``: the true height map beside what the twin learned;
 - ``metrics.json``: the episode metrics, the method, the seed, the schedule and the files;
+- ``flight.csv``: the flight as data, one row per slot (:data:`FLIGHT_COLUMNS`): where the
+  UAV was, the move it was commanded, whether the shield vetoed it, a crash or a clamp,
+  the target and the served GU with the rate and the data of the slot;
 - with ``animate``: ``mission.gif``, the flight with the twin map filling in.
+
+The city of ``--seed S`` of a suite other than ``paper`` comes from the suite's own seed
+block (``skytwin.seeds``). Every output file is checked before the flight starts.
 """
 
 from __future__ import annotations
@@ -30,18 +36,74 @@ from skytwin.seeds import MISSION_SEED_BASE as MISSION_SEED_BASE  # re-export
 from skytwin.seeds import split_base
 from skytwin.world.city import scene_from_seed
 
+OUTPUT_FILES = (
+    "trajectory_2d.png",
+    "trajectory_3d.png",
+    "twin_map.png",
+    "metrics.json",
+    "flight.csv",
+    "mission.gif",
+)
+"""Every file a mission may write in its folder (checked before the flight)."""
+
+FLIGHT_COLUMNS = (
+    "slot", "x_m", "y_m", "z_m", "proposed_x_m", "proposed_y_m", "proposed_z_m",
+    "speed_mps", "vetoed", "crash", "clamped", "target_gu", "served_gu", "rate_mbps",
+    "data_mbit", "revealed_cells",
+)  # fmt: skip
+"""The columns of ``flight.csv`` (slot 0 is the start; -1 means no GU)."""
+
+
+def flight_row(outcome: Any) -> list:
+    """One ``flight.csv`` row of a slot's ``SlotOutcome``."""
+    p, q = outcome.position_m, outcome.proposed_m
+    return [
+        outcome.t, *(round(float(v), 3) for v in (*p, *q)), round(float(outcome.speed_mps), 3),
+        int(outcome.averted), int(outcome.crash), int(outcome.clamped), int(outcome.target_user),
+        int(outcome.served_user), round(outcome.rate_uk_bps / 1e6, 4), round(outcome.bits / 1e6, 4),
+        int(outcome.revealed_cells),
+    ]  # fmt: skip
+
+
+def flight_csv(rows: list[list]) -> str:
+    """The text of ``flight.csv``."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(FLIGHT_COLUMNS)
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def check_outputs(out: Path) -> None:
+    """Refuse before any work when a file the mission writes cannot be written there.
+
+    Raises:
+        OutputPathError: an output name that is a folder, or an unwritable file.
+    """
+    from skytwin.outputs import prepare_file
+
+    for name in OUTPUT_FILES:
+        prepare_file(out / name, option="--out")
+
 
 class _Recorder:
-    """Keeps the twin mask (for the GIF) and the served GUs after every slot."""
+    """Keeps the twin mask (for the GIF), the served GUs and the flight after every slot."""
 
     def __init__(self, keep_frames: bool) -> None:
         self.keep_frames = keep_frames
         self.frames: list[np.ndarray] = []
         self.served_slot: np.ndarray | None = None
         self.frame = 0
+        self.rows: list[list] = []
 
     def __call__(self, env: Any) -> None:
         sim = env.unwrapped.sim
+        outcome = env.unwrapped.last_outcome
+        if outcome is not None and outcome.t == sim.t and sim.t > 0:
+            self.rows.append(flight_row(outcome))
         served = np.asarray(sim.served, dtype=bool)
         if self.served_slot is None:
             self.served_slot = np.full(len(served), -1)
@@ -154,6 +216,7 @@ def run_mission(
     method = get_method(method) if isinstance(method, str) else method
     cfg = cfg or Config()
     out = prepare_dir(out)
+    check_outputs(out)
     if scene_file is None:
         scene_seed, where = split_base("mission", cfg.mission.seed_block) + seed, f"city {seed}"
         scene = scene_from_seed(cfg, scene_seed)
@@ -171,6 +234,8 @@ def run_mission(
     rec = mission_record(env, metrics, recorder.frames, recorder.served_slot)
     title = f"{method.name}, {where}: " + ("completed" if metrics["completed"] else "not completed")
     files = _draw(rec, out, title, animate)
+    write_text(out / "flight.csv", flight_csv(recorder.rows), option="--out")
+    files += ["flight.csv"]
     result = _result(method, seed, rec, metrics, files + ["metrics.json"], policy_path)
     result["scene_seed"] = scene_seed
     if scene_file is not None:
