@@ -12,7 +12,13 @@ import typer
 
 from skytwin.methods import DEFAULT_MISSION_METHOD, help_text
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__.splitlines()[0])
+HELP = "The skytwin command line: DT-assisted UAV trajectory design (run, train, evaluate, plot)."
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help=HELP,
+    rich_markup_mode=None,  # help texts hold literal brackets: skytwin[osm], units [m]
+)
 
 
 def fail(message: str) -> None:
@@ -27,6 +33,21 @@ def version() -> None:
     from skytwin import __version__
 
     typer.echo(__version__)
+
+
+def _version_flag(value: bool) -> None:
+    if value:
+        version()
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    show_version: bool = typer.Option(
+        False, "--version", callback=_version_flag, is_eager=True, help="print the version"
+    ),
+) -> None:
+    """The skytwin command line: DT-assisted UAV trajectory design (run, train, evaluate)."""
 
 
 @app.command()
@@ -153,13 +174,26 @@ def _one_torch_thread() -> None:
     one_thread()
 
 
-def _method_or_fail(name: str):
+def _method_or_fail(name: str, policy: str | None = None):
+    """The registry entry ``name`` (exit 2 if unknown; ``policy`` only for learned ones)."""
     from skytwin.methods import MethodError, get_method
 
     try:
-        return get_method(name)
+        m = get_method(name)
     except MethodError as err:
         fail(str(err))
+    if policy is not None and not m.learned:
+        fail(f"--policy {policy!r}: {name!r} is a {m.kind} method and flies no policy file")
+    return m
+
+
+def _mission_seed(seed: int) -> int:
+    """A mission city index inside its split (another index would fly another split's city)."""
+    from skytwin.seeds import SPLIT_SIZE
+
+    if not 0 <= seed < SPLIT_SIZE:
+        fail(f"--seed {seed}: a mission city index must be 0 <= seed < {SPLIT_SIZE}")
+    return seed
 
 
 @app.command()
@@ -277,7 +311,7 @@ def evaluate(
     from skytwin.outputs import OutputPathError, write_text
 
     _one_torch_thread()
-    m = _with_shield(_method_or_fail(method), shield)
+    m = _with_shield(_method_or_fail(method, policy), shield)
     base = _with_uavs(_config(config, sets, suite), uavs)
     if gu_seeds and not scenes:
         fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
@@ -289,13 +323,18 @@ def evaluate(
     result = _evaluation(m, base, scenario, seeds, files, gu_seeds, json_path, run)
     if per_scenario:
         for row in result["scenarios"]:
-            typer.echo(json.dumps(row))
+            typer.echo(json.dumps({k: _rounded(v) for k, v in row.items()}))
     _print_eval(result)
     if json_path:
         try:
             write_text(json_path, json.dumps(result, indent=2) + "\n")
         except OutputPathError as err:
             fail(str(err))
+
+
+def _rounded(value):
+    """A float to 10 significant digits for printing (63.599999999999994 -> 63.6)."""
+    return float(f"{value:.10g}") if isinstance(value, float) else value
 
 
 def _evaluation(m, base, scenario, seeds, files, gu_seeds, json_path, run) -> dict:
@@ -360,7 +399,8 @@ def mission(
     from skytwin.world.city import SceneGenerationError
 
     _one_torch_thread()
-    m = _with_shield(_method_or_fail(method), shield)
+    m = _with_shield(_method_or_fail(method, policy), shield)
+    _mission_seed(seed)
     cfg = _with_uavs(_config(config, sets, suite), uavs)
     scene_file = _scene_file(scene or _suite_scene(suite), cfg)
     _out_dir(out)
@@ -375,6 +415,7 @@ def mission(
 scene_app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    rich_markup_mode=None,
     help="Scenario files: export a generated city, draw one, import real footprints.",
 )
 app.add_typer(scene_app, name="scene")

@@ -87,6 +87,27 @@ TABLE = [
     ("evaluate", "fleet too large", ["--uavs", "17"], "--uavs 17"),
     ("mission", "fleet starts outside", ["--uavs", "9", "--set", "fleet.start_spacing_m=200"],
      "outside the area"),
+    # issue 24's defects
+    ("mission", "seed in another split", ["--seed", "-1000000"], "0 <= seed < 1000000"),
+    ("evaluate", "policy for a planner", ["--method", "planner-oracle", "--policy", "x.pt"],
+     "flies no policy file"),
+    ("mission", "policy for a scripted method", ["--policy", "x.pt"], "flies no policy file"),
+    ("evaluate", "policy is a folder", ["--method", "dt-td3", "--policy", "{tmp}/empty"],
+     "is a folder"),
+    ("mission", "an output file is a folder", ["--out", "{tmp}/outdir"], "is a folder"),
+    ("train", "no update", ["--out", "{tmp}/noupdate"], "would take no update"),
+    ("train", "resume at the run's step", ["--out", "{run}", "--resume", "--steps", "120"],
+     "already at step 120"),
+    ("train", "resume into a missing folder", ["--out", "{tmp}/gone", "--resume"], "no such file"),
+    ("evaluate", "unknown suite", ["--suite", "papr"], "did you mean 'paper'"),
+    ("mission", "suite and config", ["--suite", "paper", "--config", "{tmp}/bad.toml"],
+     "give one"),
+    ("train", "unknown suite", ["--suite", "hard"], "unknown suite 'hard'"),
+    ("scene-import", "empty collection", ["{tmp}/empty.geojson"], "holds no feature"),
+    ("scene-import", "only null geometry", ["{tmp}/null.geojson"], "has a geometry"),
+    ("scene-import", "NaN coordinate", ["{tmp}/nan.geojson"], "not finite"),
+    ("scene-import", "negative height", ["{tmp}/neg.geojson"], "height = -5"),
+    ("scene-import", "unknown geometry", ["{tmp}/line.geojson"], "geometry type 'LineString'"),
 ]  # fmt: skip
 
 
@@ -100,6 +121,7 @@ def files(tmp_path_factory):
     (tmp / "broken").mkdir()
     (tmp / "broken" / "checkpoint.pt").write_bytes(b"\x80\x02truncated")
     (tmp / "empty").mkdir()
+    (tmp / "outdir" / "trajectory_2d.png").mkdir(parents=True)
     _scene_files(tmp)
     run = tmp / "run"
     args = ["train", "--method", "dt-td3-ego-safe", "--steps", "120", "--out", str(run)]
@@ -127,6 +149,17 @@ def _scene_files(tmp):
     (tmp / "ok.geojson").write_text(
         json.dumps({"type": "FeatureCollection", "features": [feature]})
     )
+    bad = {
+        "empty": [],
+        "null": [{"type": "Feature", "geometry": None, "properties": {}}],
+        "nan": [feature | {"geometry": {"type": "Polygon", "coordinates": [[[100, 100],
+                [float("nan"), 100], [200, 180], [100, 100]]]}}],
+        "neg": [feature | {"properties": {"height": -5}}],
+        "line": [feature | {"geometry": {"type": "LineString", "coordinates": [[0, 0], [1, 1]]}}],
+    }  # fmt: skip
+    for name, features in bad.items():
+        doc = {"type": "FeatureCollection", "features": features}
+        (tmp / f"{name}.geojson").write_text(json.dumps(doc))
 
 
 def _args(cmd: str, extra: list[str], tmp, run) -> list[str]:
