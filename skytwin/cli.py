@@ -8,6 +8,8 @@ builds a scenario takes ``--config FILE.toml`` and repeatable ``--set section.fi
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 from skytwin.methods import DEFAULT_MISSION_METHOD, help_text
@@ -218,6 +220,12 @@ def train(
     eval_every: int = typer.Option(20, min=1, help="episodes between evaluations"),
     checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
     threads: int = typer.Option(1, min=1, help="torch threads"),
+    seeds: str = typer.Option(
+        None, help="one run per seed A:B into OUT/seed-<s>, side by side (instead of --seed)"
+    ),
+    backend: str = typer.Option("local", help="with --seeds: local (process pool) or ray"),
+    workers: int = typer.Option(None, min=1, help="with --seeds: runs at once (default: cores)"),
+    address: str = typer.Option(None, help="with --seeds: Ray cluster address"),
     suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),
     sets: list[str] = _SET_OPTION,
@@ -243,6 +251,10 @@ def train(
         threads=threads,
     )
     cfg = _config(config, sets, suite)
+    if seeds is not None:
+        where = (backend, workers, address)
+        _train_seeds(m, spec, seeds, out or f"runs/{m.name}", cfg, resume, where)
+        return
     try:
         record = train_method(
             m, spec, out or f"runs/{m.name}", resume=resume, cfg=cfg, allow_changes=allow_changes
@@ -256,6 +268,25 @@ def train(
         f"trained {m.name}: {record['steps']} steps, {record['episodes']} episodes, "
         f"{record['wall_time_s'] / 60:.1f} min; policy {record['policy']}"
     )
+
+
+def _train_seeds(m, spec, seeds: str, out: str, cfg, resume: bool, where: tuple) -> None:
+    """``train --seeds``: one run per seed side by side, then the summary (or exit 2)."""
+    import json
+
+    from skytwin.config import ConfigError
+    from skytwin.evaluate import parse_seeds
+    from skytwin.seedruns import train_seeds
+    from skytwin.training import TrainingError, check_steps
+
+    try:
+        chosen = parse_seeds(seeds, "--seeds")
+        if not resume:
+            check_steps(m, spec, cfg, None, Path(out))
+        summary = train_seeds(m, spec, chosen, out, cfg, resume, *where)
+    except (TrainingError, ConfigError, ValueError, OSError, RuntimeError) as err:
+        fail(str(err))
+    typer.echo(json.dumps(summary))
 
 
 def _print_eval(result: dict) -> None:
@@ -298,6 +329,9 @@ def evaluate(
     backend: str = typer.Option("local", help="local (process pool) or ray"),
     address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
     shield: str = typer.Option(None, help=_SHIELD_HELP),
+    runs: str = typer.Option(
+        None, help="all or seeds 0,1,2: fly every shipped run models/<method>/seed-<s>.pt"
+    ),
     scenes: list[str] = _SCENES_OPTION,
     gu_seeds: str = typer.Option(None, help="with --scenes: GU draws A:B over each city"),
     uavs: int = _UAVS_OPTION,
@@ -320,6 +354,12 @@ def evaluate(
     files = _scene_paths(scenes) if scenes else None
     scenario = (users, buildings, obstacle_ratio, data_mbit)
     run = (policy, workers, lower_bound, backend, address)
+    if runs is not None:
+        result = _evaluation_runs(m, base, scenario, seeds, runs, json_path, run)
+        _print_eval(result | {"method": f"{m.name} ({len(result['runs'])} runs, mean)"})
+        if json_path:
+            _write_json(json_path, result)
+        return
     result = _evaluation(m, base, scenario, seeds, files, gu_seeds, json_path, run)
     if per_scenario:
         for row in result["scenarios"]:
@@ -330,6 +370,39 @@ def evaluate(
             write_text(json_path, json.dumps(result, indent=2) + "\n")
         except OutputPathError as err:
             fail(str(err))
+
+
+def _write_json(path: str, result: dict) -> None:
+    import json
+
+    from skytwin.outputs import OutputPathError, write_text
+
+    try:
+        write_text(path, json.dumps(result, indent=2) + "\n")
+    except OutputPathError as err:
+        fail(str(err))
+
+
+def _evaluation_runs(m, base, scenario, seeds, runs, json_path, run) -> dict:
+    """``evaluate --runs``: every shipped run of ``m`` on the same cities, or exit 2."""
+    from skytwin.config import ConfigError
+    from skytwin.evaluate import parse_seeds, scenario_config
+    from skytwin.methods import MODELS_DIR, MethodError
+    from skytwin.outputs import prepare_file
+    from skytwin.seedruns import evaluate_runs, parse_runs, run_policies
+
+    policy, workers, lower_bound, backend, address = run
+    if not m.learned or policy:
+        fail(f"--runs flies the shipped runs of a learned method, not {m.name!r} / --policy")
+    try:
+        if json_path:
+            prepare_file(json_path)
+        chosen = parse_runs(runs, run_policies(m.name, MODELS_DIR))
+        cfg = scenario_config(base, *scenario)
+        opts = {"workers": workers, "lower_bound": lower_bound, "backend": backend}
+        return evaluate_runs(m, cfg, parse_seeds(seeds), chosen, address=address, **opts)
+    except (MethodError, ConfigError, ValueError, RuntimeError) as err:
+        fail(str(err))
 
 
 def _rounded(value):

@@ -359,7 +359,7 @@ def train_method(
         changes = _check_resume(_saved_identity(state, out), now, out, allow_changes)
     elif (out / CHECKPOINT).exists():
         raise TrainingError(f"{out} already holds a run; pass --resume or choose another --out")
-    _check_steps(method, spec, cfg, state, out)
+    check_steps(method, spec, cfg, state, out)
     out = prepare_dir(out)  # every check passed: only now is the folder made
     if state is not None:
         spec = _resumed_spec(spec, state)
@@ -370,7 +370,7 @@ def train_method(
         raise TrainingError(str(err)) from None
 
 
-def _check_steps(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> None:
+def check_steps(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> None:
     """Refuse a run that would take no update, or a resume already at ``spec.steps``."""
     if state is not None:
         step = int(state["counters"]["step"])
