@@ -1,0 +1,115 @@
+"""Seeds as an axis: one run per seed (locally and on Ray), shipping, evaluation over runs,
+and the statistics over runs."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from skytwin.config import Config
+from skytwin.methods import get_method
+from skytwin.runstats import (
+    city_scores,
+    improvement_probability,
+    iqm,
+    iqm_interval,
+    performance_profile,
+)
+from skytwin.seedruns import first_step_at, parse_runs, run_policies, ship_seeds, train_seeds
+from skytwin.training import RunSpec
+
+CFG = Config().override({"slot.max_slots": 20})
+SPEC = RunSpec(steps=60, preset="mlp", learning_starts=30, buffer_size=500, batch_size=16,
+               eval_every=2, checkpoint_every=1)  # fmt: skip
+
+
+def _untimed(path):
+    with path.open() as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_two_seeds_give_the_same_records_locally_and_on_ray(tmp_path, local_ray):
+    m = get_method("dt-td3-ego-link")
+    here = train_seeds(m, SPEC, range(2), tmp_path / "local", CFG, workers=1)
+    there = train_seeds(m, SPEC, range(2), tmp_path / "ray", CFG, backend="ray", workers=2)
+    for s in ("0", "1"):
+        a, b = here["runs"][s], there["runs"][s]
+        assert {k: a[k] for k in ("steps", "episodes", "updates", "best_validation")} == {
+            k: b[k] for k in ("steps", "episodes", "updates", "best_validation")
+        }
+        rows = [_untimed(tmp_path / d / f"seed-{s}" / "train.csv") for d in ("local", "ray")]
+        assert rows[0] == rows[1] and len(rows[0]) >= 3
+    seed0, seed1 = (_untimed(tmp_path / "local" / f"seed-{s}" / "train.csv") for s in (0, 1))
+    assert seed0 != seed1  # the seed is an axis: the runs differ
+    assert json.loads((tmp_path / "local" / "summary.json").read_text()) == here
+    models = tmp_path / "models"
+    ship_seeds("dt-td3-ego-link", tmp_path / "local", range(2), models, tmp_path / "logs")
+    assert set(run_policies("dt-td3-ego-link", models)) == {0, 1}
+    assert (models / "dt-td3-ego-link.pt").read_bytes() == (
+        models / "dt-td3-ego-link" / "seed-0.pt"
+    ).read_bytes()  # the default policy is the lowest seed's, not the best
+    record = json.loads((models / "dt-td3-ego-link" / "seed-1.json").read_text())
+    assert record["seed_run"]["steps"] == 60 and "wall_time_s" in record["seed_run"]
+
+
+def test_first_step_at_reads_the_validation_log(tmp_path):
+    (tmp_path / "train.csv").write_text("episode,step\n1,100\n2,250\n3,400\n")
+    (tmp_path / "eval.csv").write_text("episode,completion_rate\n1,0.5\n2,0.95\n3,1.0\n")
+    assert first_step_at(tmp_path / "eval.csv") == 250
+    assert first_step_at(tmp_path / "eval.csv", 1.01) is None
+
+
+def test_parse_runs():
+    have = {0: "a", 1: "b", 3: "c"}
+    assert parse_runs("all", have) == have and parse_runs("0,3", have) == {0: "a", 3: "c"}
+    with pytest.raises(ValueError, match="not shipped"):
+        parse_runs("2", have)
+    with pytest.raises(ValueError, match="no shipped run"):
+        parse_runs("all", {})
+
+
+def test_city_scores_are_oracle_over_method_and_zero_on_failure():
+    s = city_scores([100.0, None, 50.0], [80.0, 80.0, None])
+    assert s[0] == pytest.approx(0.8) and s[1] == 0.0 and np.isnan(s[2])
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    x = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0])
+    assert iqm(x) == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))
+
+
+def test_iqm_interval_covers_the_truth_and_shrinks_with_runs():
+    rng = np.random.default_rng(0)
+    widths = []
+    for runs in (3, 12):
+        run_effect = np.linspace(-0.05, 0.05, runs)[:, None]  # the runs differ by +-0.05
+        m = np.clip(0.8 + run_effect + rng.normal(0, 0.02, (runs, 50)), 0, None)
+        r = iqm_interval(m, np.random.default_rng(1))
+        assert r["low"] <= r["iqm"] <= r["high"]
+        widths.append(r["high"] - r["low"])
+    assert widths[1] < widths[0]
+
+
+def test_probability_of_improvement_statistics():
+    rng = np.random.default_rng(2)
+    a = rng.uniform(0.7, 0.9, (5, 40))
+    same = improvement_probability(a, a, rng)
+    assert same["p"] == pytest.approx(0.5) and same["low"] <= 0.5 <= same["high"]
+    better = improvement_probability(a + 0.5, a, rng)
+    assert better["p"] == 1.0 and better["low"] == 1.0
+
+
+def test_performance_profile_is_a_decreasing_share():
+    m = np.array([[0.2, 0.5, 0.9], [0.4, 0.6, np.nan]])
+    prof = performance_profile(m, np.array([0.0, 0.45, 0.95]))
+    assert prof.tolist() == [1.0, 0.6, 0.0]
