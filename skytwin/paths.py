@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
+SUITES_DIR = PACKAGE_DIR / "suites"
+"""The shipped scenario suites (``skytwin/suites/*.toml``, package data)."""
 SHARE_DIR = Path(sys.prefix) / "share" / "skytwin"
 """Where a wheel install puts the shipped data (``[tool.setuptools.data-files]``)."""
 

@@ -16,9 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from skytwin.config import Config, ConfigError, from_dict
+from skytwin.paths import SUITES_DIR
 
 DEFAULT_SUITE = "paper"
-_FOLDER = Path(__file__).resolve().parent
+_FOLDER = SUITES_DIR
 
 
 class SuiteError(ValueError):
