@@ -174,3 +174,17 @@ def test_horizon_altitude_keeps_a_slot_inside_the_sensed_disk():
     reach = z * math.tan(cfg.radio.beta_sen_rad)
     assert reach >= cfg.uav.v_max_mps * cfg.slot.slot_s + cfg.uav.clearance_m
     assert 100.0 < z < 120.0
+
+
+def test_room_figure_flies_the_oracle_beside_each_method(tmp_path):
+    from skytwin.experiments.common import Budget, read_csv
+    from skytwin.experiments.registry import make_figure
+
+    cfg = suite_config("regulated", {"mission.n_users": 3})
+    budget = Budget(scenarios=1, points=1, methods=("scripted-ego-link",), workers=1)
+    made = make_figure("room", cfg, out=tmp_path, budget=budget)
+    rows = read_csv(tmp_path / "fig_room.csv")
+    assert made["png"].exists() and [r["method"] for r in rows] == ["scripted-ego-link"]
+    assert float(rows[0]["data_mbit"]) == 50.0 and float(rows[0]["missions"]) == 1
+    if float(rows[0]["both_completed"]):
+        assert float(rows[0]["time_over_oracle_mean"]) >= 0.5

@@ -110,20 +110,19 @@ class Budget:
         path = self.policies.get(method)
         return str(path) if path else None
 
+    def policy_exists(self, method: str) -> bool:
+        """Whether ``method`` can fly: not learned, or its policy file is there."""
+        from skytwin.methods import get_method
+
+        m = get_method(method)
+        return not m.learned or Path(self.policy(method) or m.default_policy_path).exists()
+
 
 def sweep_methods(budget: Budget) -> tuple[str, ...]:
     """``budget.methods``, or the paper's six plus those of ``EXTRA_METHODS`` shipped."""
     if budget.methods is not None:
         return budget.methods
-    from skytwin.methods import get_method
-
-    def shipped(name: str) -> bool:
-        method = get_method(name)
-        if not method.learned:
-            return True
-        return Path(budget.policy(name) or method.default_policy_path).exists()
-
-    return SWEEP_METHODS + tuple(m for m in EXTRA_METHODS if shipped(m))
+    return SWEEP_METHODS + tuple(m for m in EXTRA_METHODS if budget.policy_exists(m))
 
 
 def with_budget(budget: Budget | None, **changes: Any) -> Budget:

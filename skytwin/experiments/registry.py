@@ -24,6 +24,7 @@ FIGURES: dict[str, str] = {
     "convergence": "skytwin.experiments.fig_convergence",
     "served_collisions": "skytwin.experiments.fig_served_collisions",
     "datasize": "skytwin.experiments.fig_datasize",
+    "room": "skytwin.experiments.fig_room",
     "users": "skytwin.experiments.fig_users",
     "obstacles": "skytwin.experiments.fig_obstacles",
     "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
