@@ -19,6 +19,9 @@ from typing import Any
 from skytwin.threads import one_thread
 
 BACKENDS = ("local", "ray")
+TASK_RETRIES = 3
+"""Times Ray runs a task again whose worker died (killed, out of memory, a lost node):
+every task is a pure function of its arguments, so a rerun gives the same result."""
 
 
 def run_tasks(
@@ -73,7 +76,7 @@ def _run_ray(fn: Callable, tasks: Sequence[Any], workers: int | None, address: s
     if started:
         ray.init(**_ray_init_args(workers, address))
     try:
-        remote = ray.remote(num_cpus=1)(_ray_task)
+        remote = ray.remote(num_cpus=1, max_retries=TASK_RETRIES)(_ray_task)
         return ray.get([remote.remote(fn, t) for t in tasks])
     finally:
         if started:

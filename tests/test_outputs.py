@@ -34,6 +34,7 @@ def test_a_failed_write_keeps_the_text_elsewhere(tmp_path):
         write_text(tmp_path / "gone" / "r.json", '{"a": 1}\n')
     kept = str(err.value).rsplit(" ", 1)[-1]
     assert json.loads(Path(kept).read_text()) == {"a": 1}
+    Path(kept).unlink()  # the suite leaves nothing in the system temp folder
 
 
 def test_evaluate_keeps_its_result_when_the_final_write_fails(tmp_path, monkeypatch):
@@ -48,5 +49,6 @@ def test_evaluate_keeps_its_result_when_the_final_write_fails(tmp_path, monkeypa
     assert "No space left on device" in result.stderr and "kept in" in result.stderr
     kept = result.stderr.strip().rsplit(" ", 1)[-1]
     data = json.loads(Path(kept).read_text())
+    Path(kept).unlink()
     assert data["aggregate"]["missions"] == 2 and data["method"] == "scripted"
     assert "scripted: 2 missions" in result.stdout  # the summary was printed first

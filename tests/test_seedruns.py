@@ -113,3 +113,27 @@ def test_performance_profile_is_a_decreasing_share():
     m = np.array([[0.2, 0.5, 0.9], [0.4, 0.6, np.nan]])
     prof = performance_profile(m, np.array([0.0, 0.45, 0.95]))
     assert prof.tolist() == [1.0, 0.6, 0.0]
+
+
+def _dies_once(task):
+    """Kill this worker process the first time each task runs; then square the number."""
+    import os
+    from pathlib import Path
+
+    n, marks = task
+    mark = Path(marks) / f"{n}.started"
+    if not mark.exists():
+        mark.write_text(str(os.getpid()))
+        os._exit(1)  # the worker is killed mid-task
+    return n * n
+
+
+def test_a_ray_worker_killed_mid_sweep_is_retried_with_the_same_result(tmp_path, local_ray):
+    import sys
+
+    from skytwin.tasks import run_tasks
+
+    local_ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    tasks = [(n, str(tmp_path)) for n in range(2)]
+    assert run_tasks(_dies_once, tasks, backend="ray", workers=2) == [0, 1]
+    assert len(list(tmp_path.glob("*.started"))) == 2  # every task's first worker died
