@@ -56,6 +56,28 @@ def _check_number(owner: str, name: str, value: Any, meta: Mapping[str, Any]) ->
         raise ConfigError(f"{owner}.{name} = {value!r} is out of range; allowed {allowed}")
 
 
+def _check_plain(owner: str, name: str, kind: Any, value: Any) -> None:
+    """A boolean or text field holds a value of its type."""
+    if kind == "bool" and not isinstance(value, bool):
+        raise ConfigError(f"{owner}.{name} = {value!r} must be true or false")
+    if kind == "str" and not isinstance(value, str):
+        raise ConfigError(f"{owner}.{name} = {value!r} must be text")
+
+
+def _check_shape(owner: str, f: dataclasses.Field, value: Any) -> None:
+    """A list for a list field (of its default's length), a single value otherwise."""
+    wants_list = str(f.type).startswith("tuple")
+    if wants_list and not isinstance(value, tuple):
+        n = len(f.default) if isinstance(f.default, tuple) else "several"
+        raise ConfigError(f"{owner}.{f.name} = {value!r} must be a list of {n} numbers")
+    if wants_list and isinstance(f.default, tuple) and len(value) != len(f.default):
+        raise ConfigError(
+            f"{owner}.{f.name} = {list(value)!r} must be a list of {len(f.default)} numbers"
+        )
+    if not wants_list and isinstance(value, tuple):
+        raise ConfigError(f"{owner}.{f.name} = {list(value)!r} must be one number, not a list")
+
+
 class _Validated:
     """Mixin: validate every ranged numeric field (scalars and tuples) after init."""
 
@@ -63,10 +85,12 @@ class _Validated:
         owner = type(self).__name__
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             if "lo" not in f.metadata:
+                _check_plain(owner, f.name, f.type, getattr(self, f.name))
                 continue
             value = getattr(self, f.name)
             if value is None:
                 continue
+            _check_shape(owner, f, value)
             values = value if isinstance(value, tuple) else (value,)
             for v in values:
                 _check_number(owner, f.name, v, f.metadata)

@@ -246,6 +246,23 @@ def _point(value: Any, n: int, what: str) -> tuple[float, ...]:
     return tuple(_number(v, what) for v in value)
 
 
+def _table(value: Any, what: str) -> dict:
+    if not isinstance(value, dict):
+        raise SceneFileError(f"{what} = {_short(value)} must be an object")
+    return value
+
+
+def _items(value: Any, what: str) -> list:
+    if not isinstance(value, list):
+        raise SceneFileError(f"{what} = {_short(value)} must be a list")
+    return value
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def parse(doc: Any, where: str = "<memory>") -> SceneFile:
     """A :class:`SceneFile` from its JSON document (types and schema checked)."""
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
@@ -253,13 +270,16 @@ def parse(doc: Any, where: str = "<memory>") -> SceneFile:
         raise SceneFileError(f"schema {got!r} is not {SCHEMA!r}")
     if doc.get("version") != VERSION:
         raise SceneFileError(f"unknown schema version {doc.get('version')!r}; known: {VERSION}")
-    area = doc.get("area") or {}
+    area = _table(doc.get("area", {}), "area")
     missing = [k for k in AREA_KEYS if k not in area]
     if missing:
         raise SceneFileError(f"area lacks {', '.join(missing)}")
     area = {k: _number(area[k], f"area.{k}") for k in AREA_KEYS}
-    area["grid_m"], area["grid_n"] = int(area["grid_m"]), int(area["grid_n"])
-    users = doc.get("users") or []
+    for k in ("grid_m", "grid_n"):
+        if not float(area[k]).is_integer():
+            raise SceneFileError(f"area.{k} = {area[k]} must be a whole number of cells")
+        area[k] = int(area[k])
+    users = [_table(u, f"users[{i}]") for i, u in enumerate(_items(doc.get("users", []), "users"))]
     if not users:
         raise SceneFileError("no users: a scenario needs at least one GU")
     volumes = {_number(u.get("data_mbit"), f"users[{i}].data_mbit") for i, u in enumerate(users)}
@@ -271,7 +291,9 @@ def parse(doc: Any, where: str = "<memory>") -> SceneFile:
     positions = [
         _point(u.get("position_m"), 2, f"users[{i}].position_m") for i, u in enumerate(users)
     ]
-    buildings = [_building(b, i) for i, b in enumerate(doc.get("buildings") or [])]
+    buildings = [
+        _building(b, i) for i, b in enumerate(_items(doc.get("buildings", []), "buildings"))
+    ]
     cell = doc.get("footprint_cell_m")
     return SceneFile(
         area=area,
@@ -280,7 +302,7 @@ def parse(doc: Any, where: str = "<memory>") -> SceneFile:
         buildings=buildings,
         users_m=np.array(positions, dtype=float).reshape(-1, 2),
         data_mbit=volumes.pop(),
-        source=dict(doc.get("source") or {}),
+        source=dict(_table(doc.get("source") or {}, "source")),
         footprint_cell_m=None if cell is None else _number(cell, "footprint_cell_m"),
         path=where,
     )
@@ -299,7 +321,7 @@ def _building(b: Any, i: int) -> dict[str, Any]:
         if not (x1 > x0 and y1 > y0):
             raise SceneFileError(f"{what} box_m = {b['box_m']} needs x1 > x0 and y1 > y0")
         return out | {"box_m": [x0, y0, x1, y1]}
-    rings = [b["polygon_m"], *b.get("holes_m", [])]
+    rings = [b["polygon_m"], *_items(b.get("holes_m", []), f"{what} holes_m")]
     for ring in rings:
         if not isinstance(ring, list) or len(ring) < 3:
             raise SceneFileError(f"{what}: a ring needs at least 3 points, got {ring!r}")
