@@ -756,7 +756,7 @@ def _budget(
 
 _FIGURE_HELP = (
     "sa_convergence, state, trajectory, convergence, served_collisions, datasize, users, "
-    "obstacles, fleet, room (a fig_ prefix is fine)"
+    "obstacles, fleet, room, card (a fig_ prefix is fine)"
 )
 
 

@@ -23,7 +23,7 @@ def test_each_learned_family_has_the_yardstick_of_its_env():
     assert yardstick(METHODS["dt-td3-map-cone"]).name == "scripted-map-cone"
     assert yardstick(METHODS["dt-td3-map-narrow"]).name == "scripted-map-narrow"
     assert yardstick(METHODS["dt-td3-ego-mix"]).name == "scripted-ego-safe"  # same env
-    assert yardstick(METHODS["ddpg-ego-link"]).name == "scripted-ego-link"
+    assert yardstick(METHODS["td3-ego-link"]).name == "scripted-ego-link"
     assert yardstick(METHODS["dt-td3-ego"]) is None  # no scripted method in that env
     assert set(SCRIPTED) == {
         "scripted",

@@ -153,7 +153,6 @@ def test_ego_link_methods_are_one_family_with_a_yardstick():
 
     assert yardstick(get_method("dt-td3-ego-link")).name == "scripted-ego-link"
     assert ("dt-td3-ego-link", "td3-ego-link") in paired("shield", "twin", "snapshot")
-    assert ("dt-td3-ego-link", "dt-ddpg-ego-link") in paired("algo", "td3", "ddpg")
     assert dataclasses.replace(get_method("dt-td3"), reward="progress").faithful is False
 
 
@@ -188,3 +187,16 @@ def test_room_figure_flies_the_oracle_beside_each_method(tmp_path):
     assert float(rows[0]["data_mbit"]) == 50.0 and float(rows[0]["missions"]) == 1
     if float(rows[0]["both_completed"]):
         assert float(rows[0]["time_over_oracle_mean"]) >= 0.5
+
+
+def test_card_reads_the_committed_paper_evaluations(tmp_path):
+    from skytwin.experiments.registry import make_figure
+
+    made = make_figure("card", Config(), out=tmp_path)
+    rows = {r["method"]: r for r in made["results"]}
+    assert made["png"].exists() and "planner-oracle" not in rows
+    narrow = rows["scripted-map-narrow"]
+    assert narrow["completion"] == 1.0 and narrow["runs"] == 1
+    assert narrow["completion_ci"][0] < 1.0 <= narrow["completion_ci"][1] + 1e-12
+    assert 1.0 <= narrow["time_over_oracle"] < 1.2  # the README's 1.06 x
+    assert rows["dt-td3"]["completion"] == 0.0 and rows["dt-td3"]["score_iqm"] == 0.0

@@ -25,6 +25,7 @@ FIGURES: dict[str, str] = {
     "served_collisions": "skytwin.experiments.fig_served_collisions",
     "datasize": "skytwin.experiments.fig_datasize",
     "room": "skytwin.experiments.fig_room",
+    "card": "skytwin.experiments.fig_card",
     "users": "skytwin.experiments.fig_users",
     "obstacles": "skytwin.experiments.fig_obstacles",
     "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
