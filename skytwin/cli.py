@@ -772,7 +772,9 @@ def figure(
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
-    showcase: str = typer.Option("dt-td3", help="method the state and trajectory figures fly"),
+    showcase: str = typer.Option(
+        DEFAULT_MISSION_METHOD, help="method the state and trajectory figures fly"
+    ),
     scene: str = typer.Option(None, help="trajectory: fly this scenario file instead"),
     suite: str = _SUITE_OPTION,
     config: str = typer.Option(None, help=_CONFIG_HELP),

@@ -65,13 +65,39 @@ SERVED_COLOR, WAITING_COLOR = "red", "black"
 LABEL_BOX = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
 
 
+MAX_HEIGHT_LABELS = 12
+"""Buildings whose height is written on them: the tallest ones (a real city has hundreds)."""
+
+
+def labelled_boxes(box_min_m: np.ndarray, box_max_m: np.ndarray, n: int = MAX_HEIGHT_LABELS):
+    """Indices of up to ``n`` boxes to write heights on.
+
+    The tallest first, none closer than ``LABEL_SPACING_M`` to one already labelled (a
+    building split into many boxes gets one label).
+    """
+    lo, hi = np.asarray(box_min_m), np.asarray(box_max_m)
+    centres = (lo[:, :2] + hi[:, :2]) / 2
+    chosen: list[int] = []
+    for i in np.argsort(-hi[:, 2], kind="stable"):
+        if len(chosen) == n:
+            break
+        if all(np.hypot(*(centres[i] - centres[j])) >= LABEL_SPACING_M for j in chosen):
+            chosen.append(int(i))
+    return chosen
+
+
+LABEL_SPACING_M = 60.0
+
+
 def _draw_city_2d(ax, rec: MissionRecord) -> None:
     for lo, hi in zip(rec.box_min_m, rec.box_max_m, strict=True):
         ax.add_patch(Rectangle(lo[:2], *(hi[:2] - lo[:2]), color="0.55", alpha=0.6, lw=0, zorder=1))
+    for i in labelled_boxes(rec.box_min_m, rec.box_max_m):
+        lo, hi = rec.box_min_m[i], rec.box_max_m[i]
         ax.text(*((lo[:2] + hi[:2]) / 2), f"{hi[2]:.0f}", ha="center", va="center", fontsize=6)
-    ax.add_patch(
-        Rectangle((0, 0), 0, 0, color="0.55", alpha=0.6, lw=0, label="building (height m)")
-    )
+    many = len(rec.box_max_m) > MAX_HEIGHT_LABELS
+    label = f"building (height m{', the tallest' if many else ''})"
+    ax.add_patch(Rectangle((0, 0), 0, 0, color="0.55", alpha=0.6, lw=0, label=label))
 
 
 def _draw_users_2d(ax, rec: MissionRecord, served: np.ndarray) -> list:
@@ -109,11 +135,12 @@ def plot_trajectory_2d(rec: MissionRecord, path: str | Path, title: str = "") ->
     _draw_users_2d(ax, rec, rec.served_at(len(rec.trail_m)))
     trail = np.asarray(rec.trail_m)
     segments = np.stack([trail[:-1, :2], trail[1:, :2]], axis=1)
-    lines = LineCollection(segments, cmap="plasma", lw=2, zorder=3, label="UAV path")
+    lines = LineCollection(segments, cmap=PATH_CMAP, lw=2, zorder=3)
     lines.set_array((trail[:-1, 2] + trail[1:, 2]) / 2)
     lines.set_clim(0, rec.size_m[2])
     ax.add_collection(lines)
     fig.colorbar(lines, ax=ax, shrink=0.8, label="UAV altitude [m]")
+    ax.add_line(_path_legend_proxy())
     ax.plot(*trail[0, :2], "s", color="tab:blue", ms=6, zorder=4, label="start")
     if rec.completed_slot >= 0:
         ax.plot(*trail[-1, :2], "*", color="green", ms=12, zorder=4, label="completion")
@@ -122,6 +149,17 @@ def plot_trajectory_2d(rec: MissionRecord, path: str | Path, title: str = "") ->
     ax.set_title(title or "UAV trajectory (2-D)")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=7)
     return _save(fig, path)
+
+
+PATH_CMAP = "plasma"
+
+
+def _path_legend_proxy():
+    """An invisible line in the path's colour map (at 70 %), for the legend entry."""
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=plt.get_cmap(PATH_CMAP)(0.7), lw=2,
+                  label="UAV path (colour: altitude)")  # fmt: skip
 
 
 def _box_faces(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
@@ -160,14 +198,35 @@ def plot_trajectory_3d(rec: MissionRecord, path: str | Path, title: str = "") ->
         if mask.any():
             ax.scatter(*users[mask].T, marker="^", c=color, s=30, label=label)
     trail = np.asarray(rec.trail_m)
-    ax.plot(trail[:, 0], trail[:, 1], trail[:, 2], color="tab:blue", lw=1.5, label="UAV path")
+    _draw_path_3d(ax, trail, rec.size_m[2])
+    ax.scatter(*trail[0], s=40, marker="s", c="tab:blue", label="start")
     if rec.completed_slot >= 0:
         ax.scatter(*trail[-1], s=120, marker="*", c="green", label="completion")
+    ax.view_init(elev=28, azim=-60)  # from the south-west and above: a climb reads as one
     ax.legend(loc="upper left", fontsize=7)
     ax.set(xlim=(0, rec.size_m[0]), ylim=(0, rec.size_m[1]), zlim=(0, rec.size_m[2]))
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax.set_title(title or "UAV trajectory (3-D)")
     return _save(fig, path)
+
+
+DROP_LINES = 12
+"""Vertical lines from the path to the ground in the 3-D view (to read the altitude)."""
+
+
+def _draw_path_3d(ax, trail: np.ndarray, height_m: float) -> None:
+    """The path in altitude colours, with drop lines to the ground along it."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    segments = np.stack([trail[:-1], trail[1:]], axis=1)
+    lines = Line3DCollection(segments, cmap=PATH_CMAP, lw=2)
+    lines.set_array((trail[:-1, 2] + trail[1:, 2]) / 2)
+    lines.set_clim(0, height_m)
+    ax.add_collection3d(lines)
+    proxy = _path_legend_proxy()
+    ax.plot([], [], [], color=proxy.get_color(), lw=2, label=proxy.get_label())
+    for p in trail[np.linspace(0, len(trail) - 1, min(DROP_LINES, len(trail))).astype(int)]:
+        ax.plot([p[0], p[0]], [p[1], p[1]], [0, p[2]], color="0.5", lw=0.6, ls=":")
 
 
 def _height_image(ax, heights: np.ndarray, size_m, title: str, vmax: float):

@@ -99,3 +99,28 @@ def test_the_pictures_draw_each_slots_served_state():
     for frame, served in enumerate(served_log):
         assert (rec.served_at(frame) == served).all(), frame
     assert (rec.served_at(len(rec.trail_m)) == rec.served).all()
+
+
+def test_height_labels_go_on_the_tallest_buildings_one_per_place():
+    import numpy as np
+
+    from skytwin.plot import LABEL_SPACING_M, labelled_boxes
+
+    lo = np.array([[0, 0, 0], [5, 0, 0], [300, 0, 0], [600, 0, 0]], dtype=float)
+    hi = lo + np.array([[20, 20, 50], [20, 20, 90], [20, 20, 70], [20, 20, 10]], dtype=float)
+    assert labelled_boxes(lo, hi, n=2) == [1, 2]  # box 0 is 5 m from box 1: one label there
+    assert labelled_boxes(lo, hi) == [1, 2, 3] and LABEL_SPACING_M > 5
+
+
+def test_mission_writes_the_flight_as_data(tmp_path):
+    import csv
+
+    from skytwin.mission import FLIGHT_COLUMNS, run_mission
+
+    result = run_mission("scripted-ego-safe", 0, tmp_path)
+    with (tmp_path / "flight.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0]) == FLIGHT_COLUMNS and len(rows) == result["metrics"]["slots"]
+    assert [int(r["slot"]) for r in rows] == list(range(1, len(rows) + 1))
+    served = {int(r["served_gu"]) for r in rows} - {-1}
+    assert len(served) == result["metrics"]["gus_served"]
