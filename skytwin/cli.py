@@ -157,6 +157,16 @@ def _out_dir(path: str | None, option: str = "--out"):
         fail(str(err))
 
 
+def _check_out_dir(path: str):
+    """Check output folder ``path`` now without making it (made once the input is good)."""
+    from skytwin.outputs import OutputPathError, check_dir
+
+    try:
+        return check_dir(path)
+    except OutputPathError as err:
+        fail(str(err))
+
+
 def _with_shield(m, shield: str | None):
     from skytwin.methods import MethodError, with_shield
 
@@ -476,7 +486,7 @@ def mission(
     _mission_seed(seed)
     cfg = _with_uavs(_config(config, sets, suite), uavs)
     scene_file = _scene_file(scene or _suite_scene(suite), cfg)
-    _out_dir(out)
+    _check_out_dir(out)
     try:
         result = run_mission(m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file)
     except (MethodError, SceneGenerationError, OutputPathError, ValueError) as err:

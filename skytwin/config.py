@@ -134,8 +134,10 @@ class CityConfig(_Validated):
 
     n_buildings: int = _rng(8, 0, 500)
     """Number of buildings; ignored when obstacle_ratio is set."""
-    obstacle_ratio: float | None = _rng(None, 0.0, 0.5)
-    """Target total building volume / area volume; None means use n_buildings."""
+    obstacle_ratio: float | None = _rng(None, 0.0, 0.2)
+    """Target total building volume / area volume; None means use n_buildings. At most
+    0.2: with the default footprints (40-100 m) and gaps (20 m) the generator packs
+    about 0.22 at most (measured: 0.2256 and 0.2293 where 0.25 and 0.3 were asked)."""
     side_min_m: float = _rng(40.0, 0.0, 1e4, lo_open=True)
     """Smallest footprint side [m] (each side drawn independently, uniform)."""
     side_max_m: float = _rng(100.0, 0.0, 1e4, lo_open=True)

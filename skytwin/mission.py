@@ -215,8 +215,6 @@ def run_mission(
     """
     method = get_method(method) if isinstance(method, str) else method
     cfg = cfg or Config()
-    out = prepare_dir(out)
-    check_outputs(out)
     if scene_file is None:
         scene_seed, where = split_base("mission", cfg.mission.seed_block) + seed, f"city {seed}"
         scene = scene_from_seed(cfg, scene_seed)
@@ -226,8 +224,12 @@ def run_mission(
     if cfg.fleet.n_uavs > 1:
         from skytwin.fleet.mission import run_fleet_mission
 
+        out = prepare_dir(out)
+        check_outputs(out)
         return run_fleet_mission(method, cfg, scene, scene_seed, where, out, animate, policy_path)
     policy = load_policy(method, cfg, policy_path)
+    out = prepare_dir(out)  # the city and the policy are good: only now is the folder made
+    check_outputs(out)
     env = make_env(method, cfg)
     recorder = _Recorder(animate)
     metrics = fly(env, policy, scene, seed=scene_seed, on_step=recorder)

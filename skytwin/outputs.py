@@ -33,6 +33,24 @@ def prepare_dir(path: str | Path, option: str = "--out") -> Path:
     return path
 
 
+def check_dir(path: str | Path, option: str = "--out") -> Path:
+    """Check that folder ``path`` could be made and written, without making it.
+
+    For a command that must leave nothing behind when a later check refuses its input.
+    """
+    path = Path(path)
+    if path.exists():
+        return prepare_dir(path, option)
+    parent = next((p for p in path.parents if p.exists()), Path("."))
+    if not parent.is_dir():
+        raise OutputPathError(f"{option} {str(path)!r}: {str(parent)!r} is an existing file")
+    if not os.access(parent, os.W_OK):
+        raise OutputPathError(
+            f"{option} {str(path)!r}: cannot create it ({parent} is not writable)"
+        )
+    return path
+
+
 def prepare_file(path: str | Path, option: str = "--json", new: bool = False) -> Path:
     """Check that file ``path`` can be written later: not a folder, its folder created.
 

@@ -11,7 +11,7 @@ from skytwin.config import Config
 from skytwin.methods import MethodError, get_method, make_env
 from skytwin.mission import MISSION_SEED_BASE, run_mission, summary_line
 
-FILES = ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json")
+FILES = ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json", "flight.csv")
 
 
 @pytest.fixture(scope="module")

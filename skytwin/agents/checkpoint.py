@@ -82,7 +82,10 @@ def load_checkpoint(path: str | Path, required: Iterable[str] = ()) -> dict[str,
 def _first_sentence(err: Exception) -> str:
     """The error's first sentence, whole (torch's messages run on for lines)."""
     text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-    return text.split(". ")[0].rstrip(".")
+    text = text.split(". ")[0].rstrip(".")
+    if len(text) < 8:  # an opcode or errno alone ("101") says nothing to a reader
+        return f"{type(err).__name__} {text}: the file is neither a zip archive nor a pickle"
+    return text
 
 
 POLICY_KIND = "skytwin.Policy"
