@@ -50,6 +50,16 @@ def _main(
     ),
 ) -> None:
     """The skytwin command line: DT-assisted UAV trajectory design (run, train, evaluate)."""
+    import warnings
+
+    shown: set[str] = set()
+
+    def one_line(message, category, filename, lineno, file=None, line=None) -> None:
+        if str(message) not in shown:  # once per run, wherever it was raised
+            shown.add(str(message))
+            typer.secho(f"warning: {message}", fg=typer.colors.YELLOW, err=True)
+
+    warnings.showwarning = one_line
 
 
 @app.command()

@@ -389,6 +389,16 @@ def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> 
         return _make_planner(method, cfg)
     policy = load_agent_policy(Path(path) if path else method.default_policy_path)
     check_trained_area(method, policy.meta, cfg)
+    changed = dynamics_changes(policy.meta, cfg)
+    if changed:
+        import warnings
+
+        warnings.warn(
+            f"method {method.name!r} was trained with other dynamics ({', '.join(changed)}); "
+            "it flies, but its actions were learned for the trained values",
+            UserWarning,
+            stacklevel=2,
+        )
     return policy
 
 
@@ -420,6 +430,25 @@ def check_trained_area(method: Method, meta: dict, cfg: Config) -> None:
         f"{text(now)}, where its state would mean something else. Fly a planner, or import "
         f"a window of the trained size (skytwin scene import-geojson --size)"
     )
+
+
+DYNAMICS_FIELDS = (
+    ("uav", "v_max_mps"), ("uav", "z_min_m"), ("uav", "z_max_m"),
+    ("slot", "delta1_s"), ("slot", "delta2_s"), ("slot", "delta3_s"),
+)  # fmt: skip
+"""What a learned policy's actions depend on beyond the area: speed, band and slot."""
+
+
+def dynamics_changes(meta: dict, cfg: Config) -> list[str]:
+    """``section.field trained -> now`` for each dynamics value that differs."""
+    trained = meta.get("config") or {}
+    out = []
+    for section, field in DYNAMICS_FIELDS:
+        was = (trained.get(section) or {}).get(field)
+        now = getattr(getattr(cfg, section), field)
+        if was is not None and float(was) != float(now):
+            out.append(f"{section}.{field} {float(was):g} -> {float(now):g}")
+    return out
 
 
 def _make_planner(method: Method, cfg: Config) -> Policy:

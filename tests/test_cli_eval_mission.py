@@ -107,3 +107,15 @@ def test_config_overrides_and_shield_are_used_and_recorded(tmp_path):
     metrics = json.loads((mission / "metrics.json").read_text())
     assert metrics["shield"] == "snapshot" and metrics["config"]["mission"]["n_users"] == 4
     assert len(metrics["schedule"]) == 4
+
+
+def test_a_policy_flown_with_other_dynamics_warns_in_one_line():
+    from typer.testing import CliRunner
+
+    from skytwin.cli import app
+
+    args = ["evaluate", "--method", "dt-td3-ego-mix", "--seeds", "0", "--workers", "1"]
+    result = CliRunner().invoke(app, [*args, "--set", "uav.v_max_mps=30"])
+    assert result.exit_code == 0
+    warning = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warning) == 1 and "uav.v_max_mps 40 -> 30" in warning[0]
