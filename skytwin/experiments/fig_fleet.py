@@ -13,6 +13,9 @@ The PNG draws the mission time and the share each UAV knows. The CSV also has, p
 point with N > 1, the paired mission-time difference private - shared over the cities
 both complete (``skytwin.experiments.report.paired``).
 
+Budget: ``budget.points`` fleet sizes spread over 1..4 (both ends kept), and with fewer
+than 3 points K = 10 only, so that ``skytwin reproduce --points`` holds its plan.
+
 Writes ``fig_fleet.png`` and ``fig_fleet.csv``.
 """
 
@@ -63,14 +66,17 @@ def _summary(method, k, n, shared, rows, seconds) -> dict:
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
     """Fly every point; write the CSV (one row per method, K, N and twin)."""
     from skytwin.evaluate import fly_points
+    from skytwin.experiments.common import grid_points
     from skytwin.experiments.report import paired
 
     cfg, budget = cfg or Config(), budget or Budget()
+    sizes = grid_points(FLEET_SIZES, budget.points)
+    users = USERS if budget.points is None or budget.points >= len(USERS) + 1 else USERS[:1]
     keys = [
         (method, k, n, shared)
         for method in methods()
-        for k in USERS
-        for n in FLEET_SIZES
+        for k in users
+        for n in sizes
         for shared in ((True, False) if n > 1 else (True,))
     ]
     points = [
@@ -102,8 +108,9 @@ def plot(results: list[dict], out: str | Path | None = None) -> Path:
     """Mission time (top) and known building share (bottom) against N, per K."""
     from skytwin.experiments.plotting import plt, save, style
 
-    fig, axes = plt.subplots(2, len(USERS), figsize=(11, 7.5), sharex=True, squeeze=False)
-    for col, k in enumerate(USERS):
+    ks = sorted({int(r["users"]) for r in results}) or list(USERS)
+    fig, axes = plt.subplots(2, len(ks), figsize=(11, 7.5), sharex=True, squeeze=False)
+    for col, k in enumerate(ks):
         for method in dict.fromkeys(r["method"] for r in results):
             for twin, ls in (("shared", "-"), ("private", "--")):
                 rows = [
@@ -126,7 +133,7 @@ def plot(results: list[dict], out: str | Path | None = None) -> Path:
                 axes[1, col].plot(n, [r["known_share_per_uav_mean"] for r in rows], **kw)
         axes[0, col].set(title=f"K = {k} GUs", ylabel="mission time [s] (completed)")
         axes[1, col].set(xlabel="UAVs N", ylabel="building cells each UAV knows at the end")
-        axes[1, col].set_xticks(FLEET_SIZES)
+        axes[1, col].set_xticks(sorted({int(r["n_uavs"]) for r in results}) or FLEET_SIZES)
     axes[0, 0].legend(fontsize=7)
     missions = results[0]["missions"] if results else 0
     fig.suptitle(f"Fleet size: one shared twin against private twins ({missions} cities a point)")
