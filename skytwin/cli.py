@@ -681,7 +681,7 @@ def suites(
     import json
 
     from skytwin.outputs import write_text
-    from skytwin.paths import results_dir
+    from skytwin.paths import results_dir, shipped
     from skytwin.suites import SuiteError, load_suite, suite_names
     from skytwin.suites.difficulty import geometry, load_measured, measured_path
     from skytwin.suites.difficulty import measure as fly
@@ -699,7 +699,9 @@ def suites(
         if measure:
             times = fly(suite.config, cities, suite.scene)
             write_text(measured_path(results_dir(), suite.name), json.dumps(times, indent=2) + "\n")
-        row["measured"] = load_measured(results_dir(), suite.name)
+        row["measured"] = load_measured(results_dir(), suite.name) or load_measured(
+            shipped("results"), suite.name
+        )
         rows[suite.name] = row
     if as_json:
         typer.echo(json.dumps(rows))

@@ -1,0 +1,110 @@
+"""The hard-cities tables (issue 21): every method on a suite's held-out cities.
+
+``python -m skytwin.experiments.hard [--suite regulated-heavy]`` prints, from the
+committed evaluations (``results/evaluation/<suite>/``; nothing is flown):
+
+- the evaluation table (:func:`skytwin.experiments.report.evaluation_table`);
+- the paired comparisons of the issue's targets, city by city
+  (:func:`skytwin.experiments.report.paired`): the best DT-assisted learned method
+  against its scripted yardstick and against the best classical planner, and each
+  DT-assisted method against its no-DT sibling;
+- over training runs (``runs/<method>.json``): the IQM of the normalised score with its
+  bootstrap interval over runs and the probability of improvement for the DT pair.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from skytwin.experiments.fig_card import evaluation_folder, load_runs
+from skytwin.experiments.report import evaluation_table, paired
+
+YARDSTICK = "scripted-ego-link"
+PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
+DT_PAIRS = (("dt-td3-ego-link", "td3-ego-link"),)
+
+
+def _rows(folder: Path, method: str) -> list[dict] | None:
+    path = folder / f"{method}.json"
+    return json.loads(path.read_text())["scenarios"] if path.is_file() else None
+
+
+def _best_planner(folder: Path) -> str | None:
+    """The classical planner with the highest completion, then the shortest mean time."""
+    found = []
+    for m in PLANNERS:
+        rows = _rows(folder, m)
+        if rows:
+            done = [r["mission_time_s"] for r in rows if r["completed"]]
+            found.append((-len(done), float(np.mean(done)) if done else 1e9, m))
+    return min(found)[2] if found else None
+
+
+def paired_lines(folder: Path) -> list[str]:
+    """Markdown rows: a vs b, both completed, only a, only b, time a - b with its CI."""
+    out = ["| a vs b | both completed | only a | only b | time a - b [s] (95% CI) |",
+           "|---|---|---|---|---|"]  # fmt: skip
+    best = _best_planner(folder)
+    pairs = [(a, YARDSTICK) for a, _ in DT_PAIRS] + [(a, best) for a, _ in DT_PAIRS if best]
+    pairs += list(DT_PAIRS)
+    for a, b in pairs:
+        ra, rb = _rows(folder, a), _rows(folder, b)
+        if ra is None or rb is None:
+            continue
+        p = paired(ra, rb)
+        diff = f"{p['diff_s_mean']:+.1f} ± {p['diff_s_ci95']:.1f}" if p["both"] > 1 else "-"
+        out.append(f"| `{a}` vs `{b}` | {p['both']} | {p['a_only']} | {p['b_only']} | {diff} |")
+    return out
+
+
+def run_lines(folder: Path) -> list[str]:
+    """Markdown rows over training runs: IQM score [interval], P(DT > no DT)."""
+    from skytwin.experiments.fig_card import ORACLE
+    from skytwin.runstats import city_scores, improvement_probability, iqm_interval
+
+    runs = load_runs(folder)
+    if ORACLE not in runs:
+        return []
+    oracle = [r.get("mission_time_s") for r in runs[ORACLE][0]]
+
+    def matrix(method: str) -> np.ndarray:
+        return np.array([
+            city_scores([r["mission_time_s"] if r["completed"] else None for r in run], oracle)
+            for run in runs[method]
+        ])  # fmt: skip
+
+    rng = np.random.default_rng(0)
+    out = ["| method | runs | IQM score (oracle time / time, 0 failed) | 95% interval over runs |",
+           "|---|---|---|---|"]  # fmt: skip
+    for m in sorted(runs, key=lambda m: -iqm_interval(matrix(m), rng)["iqm"]):
+        if m == ORACLE:
+            continue
+        s = iqm_interval(matrix(m), rng)
+        interval = "-" if s["runs"] < 2 else f"{s['low']:.3f} .. {s['high']:.3f}"
+        out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} |")
+    for a, b in DT_PAIRS:
+        if a in runs and b in runs:
+            p = improvement_probability(matrix(a), matrix(b), rng)
+            out.append(f"| P(`{a}` > `{b}`) | | {p['p']:.3f} | {p['low']:.3f} .. {p['high']:.3f} |")
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print the suite's tables as markdown."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite", default="regulated-heavy")
+    args = parser.parse_args(argv)
+    folder = evaluation_folder(args.suite)
+    print(evaluation_table(folder))
+    print()
+    print("\n".join(paired_lines(folder)))
+    print()
+    print("\n".join(run_lines(folder)))
+
+
+if __name__ == "__main__":
+    main()
