@@ -13,8 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from skytwin.evaluate import evaluate
-from skytwin.experiments.recheck import compare_evaluation, describe
+from skytwin.experiments.recheck import compare_evaluation, describe, fly_again
 
 RESULTS = sorted((Path(__file__).parents[1] / "results" / "evaluation").glob("*.json"))
 
@@ -22,7 +21,7 @@ RESULTS = sorted((Path(__file__).parents[1] / "results" / "evaluation").glob("*.
 @pytest.mark.parametrize("path", RESULTS, ids=[p.stem for p in RESULTS])
 def test_scenario_0_flies_as_committed(path: Path):
     saved = json.loads(path.read_text(encoding="utf-8"))
-    now = evaluate(saved["method"], indices=[0], workers=1, lower_bound=False)
+    now = fly_again(saved, [0])
     assert now["shield"] == saved.get("shield", now["shield"])  # older files lack it
     result = compare_evaluation(now, saved, full=False)
     assert result["within_tolerance"], describe(path.stem, result)

@@ -88,8 +88,31 @@ def run_lines(folder: Path) -> list[str]:
         out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} |")
     for a, b in DT_PAIRS:
         if a in runs and b in runs:
-            p = improvement_probability(matrix(a), matrix(b), rng)
-            out.append(f"| P(`{a}` > `{b}`) | | {p['p']:.3f} | {p['low']:.3f} .. {p['high']:.3f} |")
+            ma, mb = matrix(a), matrix(b)
+            p = improvement_probability(ma, mb, rng)
+            interval = f"{p['low']:.3f} .. {p['high']:.3f}" if min(len(ma), len(mb)) > 1 else "-"
+            out.append(f"| P(`{a}` > `{b}`) | {len(ma)} / {len(mb)} | {p['p']:.3f} | {interval} |")
+    return out
+
+
+def noise_lines(folder: Path) -> list[str]:
+    """The exploration-noise ablation: the same recipe with sigma 0.1 (``ablation/``)
+    against the shipped sigma 0.3, on the same cities."""
+    out = ["| method | exploration noise | completion | time [s] (completed) | "
+           "vs sigma 0.3: time diff [s] (95% CI; n) |", "|---|---|---|---|---|"]  # fmt: skip
+    for a, b in DT_PAIRS:
+        for m in (a, b):
+            shipped, low = _rows(folder, m), _rows(folder / "ablation", f"{m}-noise0.1")
+            if shipped is None or low is None:
+                continue
+            for sigma, rows in (("0.3 (shipped)", shipped), ("0.1", low)):
+                done = [r["mission_time_s"] for r in rows if r["completed"]]
+                t = f"{np.mean(done):.1f}" if done else "-"
+                vs = "-"
+                if rows is low:
+                    p = paired(low, shipped)
+                    vs = f"{p['diff_s_mean']:+.1f} ± {p['diff_s_ci95']:.1f} ({p['both']})"
+                out.append(f"| `{m}` | {sigma} | {len(done) / len(rows):.0%} | {t} | {vs} |")
     return out
 
 
@@ -104,6 +127,8 @@ def main(argv: list[str] | None = None) -> None:
     print("\n".join(paired_lines(folder)))
     print()
     print("\n".join(run_lines(folder)))
+    print()
+    print("\n".join(noise_lines(folder)))
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """Fly every committed held-out evaluation again and compare it with what was committed.
 
 ``python -m skytwin.experiments.recheck [--seeds 0:100] [--folder DIR]``: for each
-``<folder>/<method>.json`` the method is flown again on the same scenarios (one process,
-one torch thread) and its aggregate and every per-scenario row are compared with the
-committed ones (the keys both have).
+``<folder>/<method>.json`` the method is flown again on the same scenarios with the
+evaluation's saved config (one process, one torch thread; ``--folder
+results/evaluation/regulated-heavy`` for a suite's) and its aggregate and every
+per-scenario row are compared with the committed ones (the keys both have).
 
 How numbers are compared (:func:`field_differences`): discrete fields (integers,
 booleans, strings, None: slots, GUs served, crashes, averted moves, completion)
@@ -147,14 +148,22 @@ def describe(name: str, result: dict) -> str:
     )
 
 
-def recheck(folder: Path, seeds: range) -> dict[str, dict]:
-    """method -> :func:`compare_evaluation` of its committed evaluation flown again."""
+def fly_again(saved: dict, indices) -> dict:
+    """Fly a committed evaluation's method again on ``indices`` with its saved config
+    (a suite's evaluation carries its suite's config and seed block)."""
+    from skytwin.config import from_dict
     from skytwin.evaluate import evaluate
 
+    cfg = from_dict(saved["config"]) if saved.get("config") else None
+    return evaluate(saved["method"], cfg, indices=indices, workers=1, lower_bound=False)
+
+
+def recheck(folder: Path, seeds: range) -> dict[str, dict]:
+    """method -> :func:`compare_evaluation` of its committed evaluation flown again."""
     out = {}
     for path in sorted(folder.glob("*.json")):
         saved = json.loads(path.read_text(encoding="utf-8"))
-        now = evaluate(saved["method"], indices=seeds, workers=1, lower_bound=False)
+        now = fly_again(saved, seeds)
         full = len(seeds) == len(saved["scenarios"])
         out[path.stem] = compare_evaluation(now, saved, full)
         print(describe(path.stem, out[path.stem]), flush=True)

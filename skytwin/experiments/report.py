@@ -255,6 +255,8 @@ def changes_from_paper(name: str) -> str:
         changes.append(f"fixed action {m.action} (no learning)")
     if m.state == "ego":
         changes.append("ego vector state")
+    if m.state == "ego-link":
+        changes.append("ego vector state with link entries")
     if m.frame == "target":
         changes.append("target-relative heading")
     if m.frame in ("cone", "narrow"):
@@ -267,6 +269,8 @@ def changes_from_paper(name: str) -> str:
     if m.train_obstacle_ratio:
         low, high = m.train_obstacle_ratio
         changes.append(f"trained on obstacle ratios {low}..{high}")
+    if m.reward != "paper":
+        changes.append(f"{m.reward} reward")
     return ", ".join(changes) or "none (the paper's)"
 
 
@@ -376,7 +380,24 @@ def readme_blocks() -> dict[str, str]:
         "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
         "fleet": fleet_table(),
         "fleet-dense": fleet_table(FIGURES_DIR / "fleet-dense" / "fig_fleet.csv"),
-    }
+    } | _suite_blocks()
+
+
+def _suite_blocks() -> dict[str, str]:
+    """The hard suites' tables (``skytwin.experiments.hard``), where evaluated."""
+    from skytwin.experiments import hard
+
+    hard_dir = EVALUATION_DIR / "regulated-heavy"
+    blocks = {}
+    if hard_dir.is_dir():
+        blocks["hard-table"] = evaluation_table(hard_dir)
+        blocks["hard-ablation"] = ablation_table(hard_dir)
+        blocks["hard-pairs"] = "\n".join(hard.paired_lines(hard_dir))
+        blocks["hard-runs"] = "\n".join(hard.run_lines(hard_dir))
+        blocks["hard-noise"] = "\n".join(hard.noise_lines(hard_dir))
+    if (EVALUATION_DIR / "helsinki-heavy").is_dir():
+        blocks["hard-helsinki"] = evaluation_table(EVALUATION_DIR / "helsinki-heavy")
+    return blocks
 
 
 def fill_markdown(path: Path, blocks: dict[str, str]) -> list[str]:
