@@ -165,11 +165,18 @@ def evaluate_runs(
         runs[str(seed)] = {k: result[k] for k in ("policy", "aggregate", "scenarios")}
     keys = [k for k, v in next(iter(runs.values()))["aggregate"].items() if _number(v)]
     mean = {
-        k: float(sum(r["aggregate"][k] for r in runs.values()) / len(runs))
+        k: _mean([r["aggregate"][k] for r in runs.values()])
         for k in keys
         if all(_number(r["aggregate"].get(k)) for r in runs.values())
     }
     return {"method": method.name, "config": result["config"], "runs": runs, "aggregate": mean}
+
+
+def _mean(values: list) -> float | int:
+    """The mean; an integer when every value is the same integer (counts)."""
+    if all(isinstance(v, int) for v in values) and len(set(values)) == 1:
+        return values[0]
+    return float(sum(values) / len(values))
 
 
 def _number(v: Any) -> bool:
