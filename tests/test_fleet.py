@@ -172,6 +172,7 @@ def test_mission_and_evaluate_fly_a_fleet(tmp_path):
     assert saved["metrics"]["completed"] and saved["metrics"]["uav_crashes"] == 0
     assert Image.open(out / "mission.gif").n_frames >= 2
     assert Image.open(out / "trajectory_2d.png").size[0] > 200
+    assert "twin_map.png" in saved["files"] and Image.open(out / "twin_map.png").size[0] > 200
     result = runner.invoke(app, ["evaluate", *args, "--seeds", "0:2", "--workers", "1"])
     assert result.exit_code == 0 and "UAV-UAV crashes 0" in result.output
 

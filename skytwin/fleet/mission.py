@@ -26,7 +26,16 @@ def fleet_record(fleet: Fleet) -> dict[str, Any]:
         "bs_m": np.asarray(cfg.radio.bs_m),
         "served_slot": dict(fleet.served_slot),
         "size_m": (cfg.area.size_x_m, cfg.area.size_y_m),
-    }
+        "height_m": cfg.area.height_m,
+    } | _twin_maps(fleet)
+
+
+def _twin_maps(fleet: Fleet) -> dict[str, np.ndarray]:
+    """The true height map and what the fleet knows: the union of the UAVs' twin maps."""
+    sims = [fleet.envs[k].unwrapped.sim for k in sorted(fleet.envs)]
+    known = np.logical_or.reduce([s.known for s in sims])
+    heights = np.max([np.where(s.known, s.known_height_m, 0.0) for s in sims], axis=0)
+    return {"true_height_m": sims[0].true_height_m, "known": known, "known_height_m": heights}
 
 
 def fleet_summary(method: str, where: str, m: dict) -> str:
@@ -52,7 +61,12 @@ def run_fleet_mission(
     policy_path: str | None,
 ) -> dict:
     """Fly the fleet on ``scene``; write trajectory_2d/3d.png, metrics.json (mission.gif)."""
-    from skytwin.fleet.plot_fleet import animate_fleet, plot_fleet_2d, plot_fleet_3d
+    from skytwin.fleet.plot_fleet import (
+        animate_fleet,
+        plot_fleet_2d,
+        plot_fleet_3d,
+        plot_fleet_twin,
+    )
 
     fleet = Fleet(method, cfg, policy_path)
     metrics = fly_fleet(fleet, scene, seed=scene_seed)
@@ -61,6 +75,7 @@ def run_fleet_mission(
     files = [
         plot_fleet_2d(rec, out / "trajectory_2d.png", title).name,
         plot_fleet_3d(rec, out / "trajectory_3d.png", title).name,
+        plot_fleet_twin(rec, out / "twin_map.png").name,
     ]
     if animate:
         files.append(animate_fleet(rec, out / "mission.gif").name)

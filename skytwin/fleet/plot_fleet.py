@@ -16,17 +16,31 @@ from matplotlib.patches import Rectangle  # noqa: E402
 COLOURS = plt.get_cmap("tab10").colors
 
 
-def _city(ax, rec: dict) -> None:
+BUILDING_CMAP = "Greys"
+
+
+def _city(ax, rec: dict):
+    """Buildings shaded by height (the tallest labelled); returns the shade's mappable."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    from skytwin.plot import labelled_boxes
+
     lo, hi = rec["box_min_m"], rec["box_max_m"]
     top = max(float(hi[:, 2].max(initial=1.0)), 1.0)
+    shade = ScalarMappable(Normalize(-0.3 * top, 1.1 * top), plt.get_cmap(BUILDING_CMAP))
     for a, b in zip(lo, hi, strict=True):
-        shade = 0.85 - 0.55 * b[2] / top
-        ax.add_patch(Rectangle(a[:2], *(b[:2] - a[:2]), fc=(shade,) * 3, ec="0.3", lw=0.4))
+        fc = shade.to_rgba(b[2])  # light for low, dark for tall
+        ax.add_patch(Rectangle(a[:2], *(b[:2] - a[:2]), fc=fc, ec="0.3", lw=0.4))
+    for i in labelled_boxes(lo, hi):
+        centre = (lo[i][:2] + hi[i][:2]) / 2
+        ax.text(*centre, f"{hi[i][2]:.0f}", ha="center", va="center", fontsize=6, color="w")
+    return shade
 
 
-def _frame(ax, rec: dict, upto: int | None = None) -> None:
+def _frame(ax, rec: dict, upto: int | None = None):
     """Buildings, every UAV's path up to slot ``upto`` and its GUs (red edge: served)."""
-    _city(ax, rec)
+    shade = _city(ax, rec)
     for k, (trail, order) in enumerate(zip(rec["trails_m"], rec["orders"], strict=True)):
         c = COLOURS[k % len(COLOURS)]
         path = np.asarray(trail[: None if upto is None else upto + 1])
@@ -39,16 +53,24 @@ def _frame(ax, rec: dict, upto: int | None = None) -> None:
             served = when is not None and (upto is None or when <= upto)
             ax.plot(x, y, "^", color=c, ms=9, mec="red" if served else "k", mew=1.3)
             ax.annotate(str(rank), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
-    ax.plot(*rec["bs_m"][:2], "*", color="k", ms=12, label="BS")
+    bs = rec["bs_m"][:2]
+    ax.plot(*bs, "*", color="gold", ms=14, mec="k", zorder=10, label="BS")
+    ax.annotate("BS", bs, textcoords="offset points", xytext=(8, 10), fontsize=8, zorder=10)
+    for marker, text in (("s", "start"), ("o", "where the UAV ended")):
+        ax.plot([], [], marker, color="0.6", mec="k", ls="none", label=text)
+    ax.plot([], [], "^", color="0.6", mec="red", mew=1.3, ls="none", label="GU (red edge: served)")
     ax.set(xlim=(0, rec["size_m"][0]), ylim=(0, rec["size_m"][1]), aspect="equal")
     ax.set(xlabel="x [m]", ylabel="y [m]")
+    return shade
 
 
 def plot_fleet_2d(rec: dict, path: str | Path, title: str = "") -> Path:
     """Top view: every UAV's path and GUs in its colour, buildings shaded by height."""
-    fig, ax = plt.subplots(figsize=(7.5, 7.0))
-    _frame(ax, rec)
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    fig, ax = plt.subplots(figsize=(8.2, 7.0))
+    shade = _frame(ax, rec)
+    bar = fig.colorbar(shade, ax=ax, shrink=0.7, label="building height [m] (tallest labelled)")
+    bar.ax.set_ylim(0, max(float(rec["box_max_m"][:, 2].max(initial=1.0)), 1.0))
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
     ax.set_title("\n".join(textwrap.wrap(title, 95)), fontsize=8)
     return _save(fig, path)
 
@@ -76,6 +98,27 @@ def plot_fleet_3d(rec: dict, path: str | Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
+def plot_fleet_twin(rec: dict, path: str | Path) -> Path:
+    """Side by side: the true heights and what the fleet's twin (the maps' union) knows."""
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.8), sharey=True, layout="constrained")
+    extent = (0, rec["size_m"][0], 0, rec["size_m"][1])
+    vmax = float(rec["height_m"])
+    known = rec["known"]
+    learned = np.where(known, rec["known_height_m"], np.nan)
+    for ax, img, title in (
+        (axes[0], rec["true_height_m"], "true city (height, m)"),
+        (axes[1], learned, f"fleet's twin: {known.mean():.0%} of cells seen (white: unseen)"),
+    ):
+        im = ax.imshow(img.T, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=vmax)
+        ax.set(title=title, xlabel="x [m]")
+        for k, trail in enumerate(rec["trails_m"]):
+            t = np.asarray(trail)
+            ax.plot(t[:, 0], t[:, 1], color=COLOURS[k % len(COLOURS)], lw=0.9)
+    axes[0].set(ylabel="y [m]")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="height [m]")
+    return _save(fig, path)
+
+
 def animate_fleet(rec: dict, path: str | Path, every: int = 2, fps: int = 10) -> Path:
     """A GIF of the top view, slot by slot (every ``every``-th slot)."""
     from PIL import Image
@@ -95,7 +138,12 @@ def animate_fleet(rec: dict, path: str | Path, every: int = 2, fps: int = 10) ->
 
 
 def _save(fig, path: str | Path) -> Path:
-    fig.tight_layout()
+    import warnings
+
+    if fig.get_layout_engine() is None:  # a figure laid out by its own engine keeps it
+        with warnings.catch_warnings():  # 3-D axes and colour bars: tight_layout does its best
+            warnings.simplefilter("ignore")
+            fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
