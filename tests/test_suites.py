@@ -42,7 +42,7 @@ def test_hard_suite_values():
     cfg = load_suite("regulated-heavy").config
     assert (cfg.uav.z_max_m, cfg.city.obstacle_ratio, cfg.mission.data_mbit) == (120.0, 0.10, 50.0)
     assert cfg.uav.on_crash == "end"
-    assert load_suite("helsinki-heavy").scene == "helsinki"
+    assert load_suite("helsinki-heavy").scene == "helsinki-heavy"
 
 
 def test_unknown_suite_suggests_the_closest():
@@ -200,3 +200,14 @@ def test_card_reads_the_committed_paper_evaluations(tmp_path):
     assert narrow["completion_ci"][0] < 1.0 <= narrow["completion_ci"][1] + 1e-12
     assert 1.0 <= narrow["time_over_oracle"] < 1.2  # the README's 1.06 x
     assert rows["dt-td3"]["completion"] == 0.0 and rows["dt-td3"]["score_iqm"] == 0.0
+
+
+def test_a_suite_on_a_scene_flies_the_suite_s_data_volume():
+    from skytwin.scenes.file import load_scene_file
+
+    for name in suite_names():
+        suite = load_suite(name)
+        if suite.scene:
+            scene_file = load_scene_file(suite.scene)
+            assert scene_file.data_mbit == suite.config.mission.data_mbit
+            assert scene_file.config(suite.config).mission.data_mbit == 50.0
