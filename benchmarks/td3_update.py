@@ -10,6 +10,13 @@ present. The paper preset is huge on a CPU: only a couple of its updates are tim
 Besides wall time it reports the process's CPU time per update: on a machine shared with
 other jobs, the CPU time of a one-thread run is what the update costs on an idle core.
 
+The learner against the machine's limit: the floating-point operations of one update are
+counted by ``torch.utils.flop_counter.FlopCounterMode`` (matrix multiplies and
+convolutions, forward and backward; elementwise work and Adam are not counted), the
+achieved rate is that count over the measured time, and the machine's rate is a float32
+``torch.mm`` of ``MATMUL_N`` x ``MATMUL_N`` at the same thread count, so
+``share_of_matmul_rate`` says how close an update comes to what the CPU can do.
+
     .venv/bin/python benchmarks/td3_update.py --presets compact mlp   # the issue's check
     .venv/bin/python benchmarks/td3_update.py --presets compact compact-v1 mlp paper
     .venv/bin/python benchmarks/td3_update.py --presets compact --threads 1 2
@@ -62,6 +69,34 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize()
 
 
+MATMUL_N = 1024
+
+
+def matmul_gflops(device: torch.device, n: int = MATMUL_N, repeats: int = 5) -> float:
+    """The best of ``repeats`` float32 n x n matrix multiplies, in GFLOP/s."""
+    a = torch.randn(n, n, device=device)
+    b = torch.randn(n, n, device=device)
+    a @ b
+    best = float("inf")
+    for _ in range(repeats):
+        _sync(device)
+        t0 = time.perf_counter()
+        a @ b
+        _sync(device)
+        best = min(best, time.perf_counter() - t0)
+    return 2.0 * n**3 / best / 1e9
+
+
+def update_flops(agent: TD3Agent, buf: ReplayBuffer, batch: int, rng) -> int:
+    """Counted FLOPs of one critic-and-actor update (two iterations / 2, policy delay 2)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        agent.update(buf.sample(batch, rng))
+        agent.update(buf.sample(batch, rng))
+    return counter.get_total_flops() // 2
+
+
 def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: int) -> dict:
     rng = np.random.default_rng(0)
     space = obs_space(preset)
@@ -81,6 +116,9 @@ def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: 
     _sync(device)
     per_update_s = (time.perf_counter() - t0) / n
     cpu_s = (time.process_time() - c0) / n
+    flops = update_flops(agent, buf, batch, rng)
+    machine = matmul_gflops(device)
+    achieved = flops / per_update_s / 1e9
     return {
         "preset": preset,
         "obs_shape": list(space.shape),
@@ -96,6 +134,10 @@ def time_updates(preset: str, device: torch.device, batch: int, n: int, warmup: 
         "ms_sampling_per_batch": round(sample_s * 1e3, 2),
         "updates_per_s": round(1.0 / per_update_s, 3),
         "hours_per_100k_updates": round(per_update_s * 1e5 / 3600, 2),
+        "counted_mflop_per_update": round(flops / 1e6, 2),
+        "achieved_gflops": round(achieved, 3),
+        "matmul_gflops": round(machine, 2),
+        "share_of_matmul_rate": round(achieved / machine, 4),
     }
 
 
@@ -125,7 +167,9 @@ def main() -> None:
                     f"{r['ms_per_update']:9.1f} ms/update ({r['updates_per_s']:.2f}/s; CPU time "
                     f"{r['cpu_ms_per_update']:.1f} ms; "
                     f"sampling {r['ms_sampling_per_batch']:.1f} ms) -> 100k updates in "
-                    f"{r['hours_per_100k_updates']:.2f} h; actor {r['actor_params']:,} params",
+                    f"{r['hours_per_100k_updates']:.2f} h; actor {r['actor_params']:,} params; "
+                    f"{r['counted_mflop_per_update']:.1f} MFLOP, {r['achieved_gflops']:.2f} "
+                    f"GFLOP/s of the machine's {r['matmul_gflops']:.1f} (matmul)",
                     flush=True,
                 )
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
