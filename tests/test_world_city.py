@@ -144,7 +144,7 @@ def test_obstacle_ratio_is_volume_over_area_volume():
     [
         ({"city.n_buildings": 500}, "buildings", "placed 0 of 500"),  # refused up front
         ({"city.n_buildings": 150}, "buildings", "of 150 after city.max_attempts"),
-        ({"city.obstacle_ratio": 0.5}, "buildings", "obstacle ratio"),
+        ({"city.obstacle_ratio": 0.2, "city.max_attempts": 50}, "buildings", "obstacle ratio"),
         ({"city.side_min_m": 1500.0, "city.side_max_m": 2000.0}, "buildings", "does not fit"),
         ({"city.height_min_m": 600.0, "city.height_max_m": 700.0}, "buildings", "probability"),
         ({"mission.n_users": 1000, "city.gu_edge_clearance_m": 500.0}, "users", "no ground"),
@@ -225,3 +225,12 @@ def test_generation_and_height_map_are_fast():
     t2 = time.perf_counter()
     assert (t1 - t0) / 200 < 5e-3, f"{(t1 - t0) / 200 * 1e3:.2f} ms per default scene"
     assert (t2 - t1) / 200 < 1e-3, f"{(t2 - t1) / 200 * 1e3:.2f} ms per height map"
+
+
+def test_an_obstacle_ratio_the_generator_cannot_pack_is_refused_by_the_config():
+    from skytwin.config import ConfigError
+
+    with pytest.raises(
+        ConfigError, match=r"obstacle_ratio = 0.5 is out of range; allowed \[0.0, 0.2\]"
+    ):
+        CFG.override({"city.obstacle_ratio": 0.5})

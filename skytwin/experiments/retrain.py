@@ -29,7 +29,11 @@ MODELS_DIR = models_dir()
 
 
 def shipped_spec(method: str, steps: int | None = None) -> Any:
-    """The :class:`skytwin.training.RunSpec` the shipped ``models/<method>.json`` records."""
+    """The :class:`skytwin.training.RunSpec` the shipped ``models/<method>.json`` records.
+
+    With ``steps`` at or below the run's learning starts (a quick retrain), learning
+    starts after half of them: a run without an update is refused (issue 24).
+    """
     from skytwin.training import RunSpec
 
     path = MODELS_DIR / f"{method}.json"
@@ -37,7 +41,15 @@ def shipped_spec(method: str, steps: int | None = None) -> Any:
     known = {f.name for f in dataclasses.fields(RunSpec)}
     run = _run_record(record)
     spec = RunSpec(**{k: v for k, v in run.items() if k in known})
-    return replace(spec, steps=steps) if steps else spec
+    if not steps:
+        return spec
+    from skytwin.config import TD3Config
+
+    default = TD3Config().learning_starts
+    starts = spec.learning_starts if spec.learning_starts is not None else default
+    if steps <= starts:  # a shortened retrain still learns: random steps for half of it
+        return replace(spec, steps=steps, learning_starts=steps // 2)
+    return replace(spec, steps=steps)
 
 
 def _run_record(record: dict) -> dict:
