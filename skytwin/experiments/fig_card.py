@@ -2,7 +2,7 @@
 
 Reads the suite's committed evaluations (nothing is flown): ``results/evaluation/<suite>/
 <method>.json`` (``skytwin evaluate --suite S --json``) and, for learned methods flown
-over several training runs, ``results/evaluation/<suite>/runs/<method>.json``
+over several training runs, ``results/evaluation/<suite>/seeds/<method>.json``
 (``skytwin evaluate --runs all``). The suite is the one whose seed block the config has
 (``--suite``). Per method:
 
@@ -53,7 +53,7 @@ def load_runs(folder: Path) -> dict[str, list[list[dict]]]:
     out: dict[str, list[list[dict]]] = {}
     for path in sorted(folder.glob("*.json")):
         out[path.stem] = [json.loads(path.read_text())["scenarios"]]
-    for path in sorted((folder / "runs").glob("*.json")):
+    for path in sorted((folder / "seeds").glob("*.json")):
         runs = json.loads(path.read_text())["runs"]
         out[path.stem] = [r["scenarios"] for r in runs.values()]
     return out

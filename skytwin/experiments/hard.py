@@ -8,7 +8,7 @@ committed evaluations (``results/evaluation/<suite>/``; nothing is flown):
   (:func:`skytwin.experiments.report.paired`): the best DT-assisted learned method
   against its scripted yardstick and against the best classical planner, and each
   DT-assisted method against its no-DT sibling;
-- over training runs (``runs/<method>.json``): the IQM of the normalised score with its
+- over training runs (``seeds/<method>.json``): the IQM of the normalised score with its
   bootstrap interval over runs and the probability of improvement for the DT pair.
 """
 
