@@ -367,8 +367,9 @@ def evaluate(
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method, policy), shield)
     base = _with_uavs(_config(config, sets, suite), uavs)
-    if not scenes and _suite_scene(suite):  # a suite on a real city: GU draws over it
-        scenes, gu_seeds = [_suite_scene(suite)], gu_seeds or SUITE_GU_DRAWS
+    suite_scene = _suite_scene(suite)
+    if not scenes and suite_scene:  # a suite on a real city: GU draws over it
+        scenes, gu_seeds = [suite_scene], gu_seeds or SUITE_GU_DRAWS
     if gu_seeds and not scenes:
         fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
     files = _scene_paths(scenes) if scenes else None

@@ -293,13 +293,10 @@ def _task_key(task: SweepTask) -> str:
     return json.dumps([task.method, task.config, task.indices, task.policy, stamp], sort_keys=True)
 
 
-def run_sweep(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -> list[dict]:
-    """Fly every method at every point; one summary row per (point, method).
-
-    A task flown before in this process with the same method, config, scenarios and
-    policy file is not flown again (``users = 10`` and ``data_mbit = 10`` are the same
-    scenario).
-    """
+def sweep_rows(
+    cfg: Config, knob: str, values: Sequence[float], budget: Budget
+) -> dict[tuple[float, str], list[dict]]:
+    """(point, method) -> the scenario rows flown there (tasks flown before are reused)."""
     tasks = sweep_tasks(cfg, knob, values, budget)
     todo = [t for t in tasks if _task_key(t) not in _FLOWN]
     outputs = run_tasks(fly_chunk, todo, budget.backend, budget.workers, budget.address)
@@ -307,6 +304,17 @@ def run_sweep(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -
     grouped: dict[tuple[float, str], list[dict]] = {}
     for task in tasks:
         grouped.setdefault((task.value, task.method), []).extend(_FLOWN[_task_key(task)])
+    return grouped
+
+
+def run_sweep(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -> list[dict]:
+    """Fly every method at every point; one summary row per (point, method).
+
+    A task flown before in this process with the same method, config, scenarios and
+    policy file is not flown again (``users = 10`` and ``data_mbit = 10`` are the same
+    scenario).
+    """
+    grouped = sweep_rows(cfg, knob, values, budget)
     limit_s = cfg.slot.max_slots * cfg.slot.slot_s
     return [summarize(knob, v, m, rows, limit_s) for (v, m), rows in grouped.items()]
 

@@ -43,21 +43,14 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     """Fly every method and the oracle at each point; write the CSV rows."""
     import dataclasses
 
-    from skytwin.experiments.common import _FLOWN, _task_key, fly_chunk, sweep_tasks
-    from skytwin.tasks import run_tasks
+    from skytwin.experiments.common import sweep_rows
 
     budget = budget or Budget()
     values = grid_points(VALUES, budget.points or DEFAULT_POINTS, ANCHOR)
     methods = _methods(budget)
     scenarios = min(budget.scenarios, MAX_SCENARIOS)
     flown = dataclasses.replace(budget, methods=(ORACLE, *methods), scenarios=scenarios)
-    tasks = sweep_tasks(cfg or Config(), KNOB, values, flown)
-    todo = [t for t in tasks if _task_key(t) not in _FLOWN]
-    outputs = run_tasks(fly_chunk, todo, budget.backend, budget.workers, budget.address)
-    _FLOWN.update({_task_key(t): rows for t, rows in zip(todo, outputs, strict=True)})
-    by: dict[tuple, list] = {}
-    for t in tasks:
-        by.setdefault((t.value, t.method), []).extend(_FLOWN[_task_key(t)])
+    by = sweep_rows(cfg or Config(), KNOB, values, flown)
     rows = [_row(v, m, by[(v, m)], by[(v, ORACLE)]) for v in values for m in methods]
     write_csv(rows, out_dir(out) / f"{NAME}.csv")
     return rows
