@@ -1,7 +1,7 @@
 """One episode of a policy on a scene: the rollout every command and figure shares.
 
 :func:`fly` is what evaluation (``skytwin.evaluate``), the mission command
-(``skytwin.mission``), training's validation and the figures run for a mission: reset
+(``skytwin.jobs.mission``), training's validation and the figures run for a mission: reset
 on the scene, one action per slot until the episode ends, the final metrics.
 """
 

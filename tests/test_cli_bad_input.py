@@ -4,7 +4,7 @@ and nothing written or lost (issue 14's table)."""
 import pytest
 from typer.testing import CliRunner
 
-from skytwin.cli import app
+from skytwin.jobs.cli import app
 
 RUNNER = CliRunner()
 COMMANDS = {

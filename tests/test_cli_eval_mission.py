@@ -5,7 +5,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from skytwin.cli import app
+from skytwin.jobs.cli import app
 from skytwin.methods import DEFAULT_MISSION_METHOD, MODELS_DIR
 
 RUNNER = CliRunner()
@@ -80,7 +80,7 @@ def test_bad_input_exits_2_without_traceback(args, message):
 def test_method_help_names_every_registry_method():
     import re
 
-    from skytwin.cli import _LEARNED_HELP, _METHOD_HELP
+    from skytwin.jobs.cli import _LEARNED_HELP, _METHOD_HELP
     from skytwin.methods import LEARNED, METHODS
 
     def words(text):
@@ -112,7 +112,7 @@ def test_config_overrides_and_shield_are_used_and_recorded(tmp_path):
 def test_a_policy_flown_with_other_dynamics_warns_in_one_line():
     from typer.testing import CliRunner
 
-    from skytwin.cli import app
+    from skytwin.jobs.cli import app
 
     args = ["evaluate", "--method", "dt-td3-ego-mix", "--seeds", "0", "--workers", "1"]
     result = CliRunner().invoke(app, [*args, "--set", "uav.v_max_mps=30"])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from skytwin.cli import app
+from skytwin.jobs.cli import app
 from skytwin.methods import load_agent_policy
 
 RUNNER = CliRunner()
@@ -88,7 +88,7 @@ def test_train_then_resume(tmp_path):
 
     # selection flies both policies on validation cities; shipping follows its choice
     from skytwin.config import load_config
-    from skytwin.training import select_policy, ship_run
+    from skytwin.learning.method_run import select_policy, ship_run
 
     selection = select_policy("dt-td3-ego", out, cities=2, workers=1, cfg=load_config(config))
     assert set(selection["candidates"]) == {"policy.pt", "policy_last.pt"}
@@ -103,7 +103,7 @@ def test_train_then_resume(tmp_path):
     assert shipped["steps"] == 120 and shipped["finished"] is True
     assert shipped["selection"] == {"chosen": "policy_last.pt"}
     assert json.loads((models / "my-method.json").read_text()) == shipped
-    from skytwin.training import TrainingError
+    from skytwin.learning.method_run import TrainingError
 
     with pytest.raises(TrainingError, match="already shipped"):  # a shipped model stays
         ship_run("my-method", out, models, tmp_path / "logs")
@@ -144,7 +144,7 @@ def test_resume_with_changes_allowed_is_recorded(tmp_path):
 
 
 def test_an_interrupted_run_checkpoints_and_says_how_to_go_on(tmp_path, monkeypatch):
-    from skytwin import training
+    from skytwin.learning import method_run as training
 
     config = tmp_path / "short.toml"
     config.write_text(SHORT)

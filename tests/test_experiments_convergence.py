@@ -70,7 +70,7 @@ def test_missing_logs_and_unknown_figures_are_clear_errors(tmp_path):
 def test_cli_figure_and_reproduce_from_given_logs(tmp_path):
     from typer.testing import CliRunner
 
-    from skytwin.cli import app
+    from skytwin.jobs.cli import app
 
     _logs(tmp_path / "train", episodes=30)
     runner = CliRunner()
@@ -88,7 +88,7 @@ def test_cli_figure_and_reproduce_from_given_logs(tmp_path):
 def test_cli_bad_input_exits_2_with_a_message(tmp_path):
     from typer.testing import CliRunner
 
-    from skytwin.cli import app
+    from skytwin.jobs.cli import app
 
     runner = CliRunner()
     res = runner.invoke(app, ["figure", "nonsense"])

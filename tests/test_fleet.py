@@ -159,7 +159,7 @@ def test_mission_and_evaluate_fly_a_fleet(tmp_path):
     from PIL import Image
     from typer.testing import CliRunner
 
-    from skytwin.cli import app
+    from skytwin.jobs.cli import app
 
     runner = CliRunner()
     args = ["--method", "planner-twin", "--uavs", "2", "--set", "mission.n_users=4"]

@@ -16,8 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from skytwin.cli import app
 from skytwin.config import Config, ConfigError, from_dict, parse_overrides, to_dict
+from skytwin.jobs.cli import app
 from skytwin.scenes.file import SceneFileError, export_generated, load_scene_file
 
 EXAMPLES = 80

@@ -8,7 +8,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "skytwin"
 HEAVY = {"gymnasium", "torch", "matplotlib", "stable_baselines3"}
 LOW_LAYERS = ["world", "radio", "twin", "scheduling"]
-UPPER = {"skytwin.env", "skytwin.agents", "skytwin.train", "skytwin.evaluate", "skytwin.cli"}
+UPPER = {"skytwin.env", "skytwin.agents", "skytwin.learning", "skytwin.evaluate", "skytwin.jobs"}
 
 
 def _imports(path: Path) -> set[str]:
@@ -39,6 +39,16 @@ def test_agents_never_import_the_env():
         for name in _imports(path):
             assert not name.startswith("skytwin.env"), f"{path.name} imports {name}"
             assert not name.startswith("skytwin.simulator"), f"{path.name} imports {name}"
+
+
+def test_only_the_top_layer_imports_the_jobs_and_learning_never_the_top():
+    for path in PKG.rglob("*.py"):
+        top = path.parent.name in ("jobs", "experiments")
+        for name in _imports(path):
+            if name.startswith("skytwin.jobs"):
+                assert top, f"{path} imports {name}"
+            if path.parent.name == "learning":
+                assert not name.startswith(("skytwin.experiments", "skytwin.jobs")), name
 
 
 def test_matplotlib_only_in_plotting_modules():

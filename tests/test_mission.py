@@ -8,8 +8,8 @@ from PIL import Image
 
 from skytwin.agents import save_policy
 from skytwin.config import Config
+from skytwin.jobs.mission import MISSION_SEED_BASE, run_mission, summary_line
 from skytwin.methods import MethodError, get_method, make_env
-from skytwin.mission import MISSION_SEED_BASE, run_mission, summary_line
 
 FILES = ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json", "flight.csv")
 
@@ -80,8 +80,8 @@ def test_mission_errors(tmp_path):
 def test_the_pictures_draw_each_slots_served_state():
     """served_at(frame) grows from none to the final served set; the recorder's slots
     agree with the simulator's service log, slot by slot."""
+    from skytwin.jobs.mission import _Recorder, mission_record
     from skytwin.methods import load_policy
-    from skytwin.mission import _Recorder, mission_record
     from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 
@@ -115,7 +115,7 @@ def test_height_labels_go_on_the_tallest_buildings_one_per_place():
 def test_mission_writes_the_flight_as_data(tmp_path):
     import csv
 
-    from skytwin.mission import FLIGHT_COLUMNS, run_mission
+    from skytwin.jobs.mission import FLIGHT_COLUMNS, run_mission
 
     result = run_mission("scripted-ego-safe", 0, tmp_path)
     with (tmp_path / "flight.csv").open() as f:

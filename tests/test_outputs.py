@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from skytwin import outputs
-from skytwin.cli import app
+from skytwin.jobs.cli import app
 from skytwin.outputs import OutputPathError, prepare_dir, prepare_file, write_text
 
 

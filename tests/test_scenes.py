@@ -287,7 +287,7 @@ def test_the_scene_commands_export_show_and_fly(tmp_path):
     from PIL import Image
     from typer.testing import CliRunner
 
-    from skytwin.cli import app
+    from skytwin.jobs.cli import app
 
     runner = CliRunner()
     city = tmp_path / "c.json"

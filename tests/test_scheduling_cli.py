@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from skytwin.cli import app
 from skytwin.config import Config
+from skytwin.jobs.cli import app
 from skytwin.scheduling import path_cost_m
 from skytwin.world.city import scene_from_seed
 

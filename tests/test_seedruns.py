@@ -8,16 +8,22 @@ import numpy as np
 import pytest
 
 from skytwin.config import Config
-from skytwin.methods import get_method
-from skytwin.runstats import (
+from skytwin.experiments.runstats import (
     city_scores,
     improvement_probability,
     iqm,
     iqm_interval,
     performance_profile,
 )
-from skytwin.seedruns import first_step_at, parse_runs, run_policies, ship_seeds, train_seeds
-from skytwin.training import RunSpec
+from skytwin.learning.method_run import RunSpec
+from skytwin.learning.seed_runs import (
+    first_step_at,
+    parse_runs,
+    run_policies,
+    ship_seeds,
+    train_seeds,
+)
+from skytwin.methods import get_method
 
 CFG = Config().override({"slot.max_slots": 20})
 SPEC = RunSpec(steps=60, preset="mlp", learning_starts=30, buffer_size=500, batch_size=16,

@@ -10,7 +10,7 @@ import torch
 from skytwin.agents import CheckpointError, TD3Agent, load_checkpoint
 from skytwin.agents.logbook import flatten_numeric
 from skytwin.config import ConfigError, TD3Config
-from skytwin.train import (
+from skytwin.learning.loop import (
     RunConfig,
     TrainingDivergedError,
     available_cores,

@@ -1,7 +1,7 @@
 """The one run-folder layout and logger every training in skytwin writes.
 
-A run folder (``skytwin.train.train`` on any env, ``skytwin.training`` for a method)
-holds:
+A run folder (``skytwin.learning.loop.train`` on any env,
+``skytwin.learning.method_run`` for a method) holds:
 
     ``train.csv``: one row per training episode: episode, step (env steps so far),
         return, length, updates and every numeric entry of the episode's final

@@ -10,7 +10,7 @@ over several training runs, ``results/evaluation/<suite>/seeds/<method>.json``
   intervals (``scipy.stats.binomtest``);
 - mission time / oracle over the missions both completed, mean and 95 % t-interval;
 - the normalised score (oracle time / method time, 0 for a failed mission,
-  :mod:`skytwin.runstats`): its IQM with a bootstrap interval over runs where there
+  :mod:`skytwin.experiments.runstats`): its IQM with a bootstrap interval over runs where there
   are several runs.
 
 Writes ``fig_card.png`` and ``fig_card.csv``.
@@ -70,7 +70,7 @@ def _wilson(k: int, n: int) -> tuple[float, float]:
 
 def card_row(method: str, runs: list[list[dict]], oracle: list[dict]) -> dict:
     """One method's line of the card (see the module docstring)."""
-    from skytwin.runstats import city_scores, iqm_interval
+    from skytwin.experiments.runstats import city_scores, iqm_interval
 
     ref = {r["scenario"]: r for r in oracle}
     flat = [r for run in runs for r in run]

@@ -64,7 +64,7 @@ def paired_lines(folder: Path) -> list[str]:
 def run_lines(folder: Path) -> list[str]:
     """Markdown rows over training runs: IQM score [interval], P(DT > no DT)."""
     from skytwin.experiments.fig_card import ORACLE
-    from skytwin.runstats import city_scores, improvement_probability, iqm_interval
+    from skytwin.experiments.runstats import city_scores, improvement_probability, iqm_interval
 
     runs = load_runs(folder)
     if ORACLE not in runs:

@@ -1,6 +1,6 @@
 """The per-episode training logs behind the convergence figures.
 
-A log is ``<folder>/<method>.csv`` as :mod:`skytwin.training` writes it (``train.csv``:
+A log is ``<folder>/<method>.csv`` as :mod:`skytwin.learning.method_run` writes it (``train.csv``:
 one row per episode with ``episode``, ``episode_return`` and every numeric entry of
 the final info). Curves are the trailing mean over a window of episodes with a band of
 half the standard deviation (:func:`experiments.common.rolling`).

@@ -2,7 +2,7 @@
 
 Each method trains as its shipped policy was trained (the run record in
 ``models/<method>.json``: steps, seed, preset, update frequency, wall-time cap, ...; the defaults of
-:class:`skytwin.training.RunSpec` where there is no record), ``steps`` overriding the
+:class:`skytwin.learning.method_run.RunSpec` where there is no record), ``steps`` overriding the
 length. Runs go to ``runs/reproduce/<method>/`` and train in parallel on the budget's
 backend (one method per worker, one torch thread each); a run folder that already
 holds a checkpoint is resumed, so an interrupted ``--retrain`` picks up where it
@@ -29,12 +29,12 @@ MODELS_DIR = models_dir()
 
 
 def shipped_spec(method: str, steps: int | None = None) -> Any:
-    """The :class:`skytwin.training.RunSpec` the shipped ``models/<method>.json`` records.
+    """The ``RunSpec`` (:mod:`skytwin.learning.method_run`) ``models/<method>.json`` records.
 
     With ``steps`` at or below the run's learning starts (a quick retrain), learning
     starts after half of them: a run without an update is refused (issue 24).
     """
-    from skytwin.training import RunSpec
+    from skytwin.learning.method_run import RunSpec
 
     path = MODELS_DIR / f"{method}.json"
     record = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
@@ -53,7 +53,7 @@ def shipped_spec(method: str, steps: int | None = None) -> Any:
 
 
 def _run_record(record: dict) -> dict:
-    """The RunSpec fields of a ``models/<method>.json`` (``skytwin.training.ship_run``)."""
+    """The RunSpec fields of a ``models/<method>.json`` (``method_run.ship_run``)."""
     for holder in (record.get("run"), record.get("policy_meta"), record):
         if isinstance(holder, dict) and isinstance(holder.get("run"), dict):
             return holder["run"]
@@ -61,8 +61,8 @@ def _run_record(record: dict) -> dict:
 
 
 def _train_one(task: tuple[str, int | None, str]) -> dict:
+    from skytwin.learning.method_run import train_method
     from skytwin.methods import get_method
-    from skytwin.training import train_method
 
     method, steps, root = task
     out = Path(root) / method

@@ -12,6 +12,23 @@ from pathlib import Path
 
 import typer
 
+from skytwin.jobs.options import (
+    BUILDINGS,
+    CONFIG,
+    DATA_MBIT,
+    OBSTACLE_RATIO,
+    SCENES,
+    SETS,
+    SHIELD,
+    SUITE,
+    SUITE_GU_DRAWS,
+    UAVS,
+    USERS,
+    config_from,
+    fail,
+    suite_scene,
+    with_uavs,
+)
 from skytwin.methods import DEFAULT_MISSION_METHOD, help_text
 
 HELP = "The skytwin command line: DT-assisted UAV trajectory design (run, train, evaluate, plot)."
@@ -21,12 +38,6 @@ app = typer.Typer(
     help=HELP,
     rich_markup_mode=None,  # help texts hold literal brackets: skytwin[osm], units [m]
 )
-
-
-def fail(message: str) -> None:
-    """Print a clear error and exit with code 2 (bad input), no traceback."""
-    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(code=2)
 
 
 @app.command()
@@ -104,55 +115,6 @@ def schedule(
 
 
 _LEARNED_HELP = "learned method (skytwin.methods): " + help_text(("learned",))
-_CONFIG_HELP = "TOML config file (default: the paper's values)"
-_SET_HELP = "override one config value, section.field=value (repeatable)"
-_SET_OPTION = typer.Option(None, "--set", help=_SET_HELP)
-SUITE_GU_DRAWS = "0:20"
-"""GU draws a suite on a shipped scene flies by default (``evaluate --suite``)."""
-_SUITE_OPTION = typer.Option(
-    None, help="scenario suite (skytwin suites): paper, heavy, regulated, regulated-heavy, ..."
-)
-_SCENES_OPTION = typer.Option(
-    None, "--scenes", help="fly scenario files instead: files, folders or shipped names"
-)
-_UAVS_OPTION = typer.Option(
-    None, help="fleet size N (fleet.n_uavs; default 1): N UAVs sharing one twin"
-)
-_SHIELD_HELP = "fly with this shield mode instead of the method's: twin, snapshot, strict"
-
-
-def _config(path: str | None, sets: list[str] | None, suite: str | None = None):
-    """The scenario config of ``--suite`` or ``--config``, then ``--set``, or exit 2."""
-    from skytwin.config import ConfigError, load_config, parse_overrides
-    from skytwin.suites import SuiteError, suite_config
-
-    if suite and path:
-        fail(f"--suite {suite!r} and --config {path!r}: give one (--set applies on top of either)")
-    try:
-        if suite:
-            return suite_config(suite, parse_overrides(sets))
-        return load_config(path, parse_overrides(sets))
-    except (ConfigError, SuiteError) as err:
-        fail(str(err))
-
-
-def _suite_scene(suite: str | None) -> str | None:
-    """The shipped scene a suite flies (None: generated cities, or no suite)."""
-    from skytwin.suites import load_suite
-
-    return load_suite(suite).scene if suite else None
-
-
-def _with_uavs(cfg, uavs: int | None):
-    """``cfg`` with ``fleet.n_uavs = uavs`` (None: as it is), or exit 2."""
-    from skytwin.config import ConfigError
-
-    if uavs is None:
-        return cfg
-    try:
-        return cfg.override({"fleet.n_uavs": uavs})
-    except ConfigError as err:
-        fail(f"--uavs {uavs}: {err}")
 
 
 def _out_dir(path: str | None, option: str = "--out"):
@@ -246,13 +208,18 @@ def train(
     backend: str = typer.Option("local", help="with --seeds: local (process pool) or ray"),
     workers: int = typer.Option(None, min=1, help="with --seeds: runs at once (default: cores)"),
     address: str = typer.Option(None, help="with --seeds: Ray cluster address"),
-    suite: str = _SUITE_OPTION,
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    suite: str = SUITE,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Train a learned method on freshly generated cities; writes policy.pt and policy.json."""
     from skytwin.config import ConfigError
-    from skytwin.training import RunSpec, TrainingError, TrainingInterruptedError, train_method
+    from skytwin.learning.method_run import (
+        RunSpec,
+        TrainingError,
+        TrainingInterruptedError,
+        train_method,
+    )
 
     m = _method_or_fail(method)
     if not m.learned:
@@ -270,7 +237,7 @@ def train(
         checkpoint_every=checkpoint_every,
         threads=threads,
     )
-    cfg = _config(config, sets, suite)
+    cfg = config_from(config, sets, suite)
     if seeds is not None:
         where = (backend, workers, address)
         _train_seeds(m, spec, seeds, out or f"runs/{m.name}", cfg, resume, where)
@@ -296,8 +263,8 @@ def _train_seeds(m, spec, seeds: str, out: str, cfg, resume: bool, where: tuple)
 
     from skytwin.config import ConfigError
     from skytwin.evaluate import parse_seeds
-    from skytwin.seedruns import train_seeds
-    from skytwin.training import TrainingError, check_steps
+    from skytwin.learning.method_run import TrainingError, check_steps
+    from skytwin.learning.seed_runs import train_seeds
 
     try:
         chosen = parse_seeds(seeds, "--seeds")
@@ -338,26 +305,26 @@ def evaluate(
     method: str = typer.Option(..., help=_METHOD_HELP),
     policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
     seeds: str = typer.Option("0:100", help="held-out scenarios A:B (city seed 10**6 + i)"),
-    users: int = typer.Option(None, help="GUs K (default 10)"),
-    buildings: int = typer.Option(None, help="number of buildings (default 8)"),
-    obstacle_ratio: float = typer.Option(None, help="building volume ratio instead"),
-    data_mbit: float = typer.Option(None, help="data per GU [Mbit] (default 10)"),
+    users: int = USERS,
+    buildings: int = BUILDINGS,
+    obstacle_ratio: float = OBSTACLE_RATIO,
+    data_mbit: float = DATA_MBIT,
     workers: int = typer.Option(None, min=1, help="processes (default: all cores)"),
     json_path: str = typer.Option(None, "--json", help="write the full result here"),
     per_scenario: bool = typer.Option(False, help="print one line per scenario"),
     lower_bound: bool = typer.Option(None, help="add the mission-time lower bound (planners: on)"),
     backend: str = typer.Option("local", help="local (process pool) or ray"),
     address: str = typer.Option(None, help="Ray cluster address (default: a local instance)"),
-    shield: str = typer.Option(None, help=_SHIELD_HELP),
+    shield: str = SHIELD,
     runs: str = typer.Option(
         None, help="all or seeds 0,1,2: fly every shipped run models/<method>/seed-<s>.pt"
     ),
-    scenes: list[str] = _SCENES_OPTION,
+    scenes: list[str] = SCENES,
     gu_seeds: str = typer.Option(None, help="with --scenes: GU draws A:B over each city"),
-    uavs: int = _UAVS_OPTION,
-    suite: str = _SUITE_OPTION,
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    uavs: int = UAVS,
+    suite: str = SUITE,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Fly deterministic missions on held-out cities; per-scenario and aggregate metrics."""
     import json
@@ -366,10 +333,10 @@ def evaluate(
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method, policy), shield)
-    base = _with_uavs(_config(config, sets, suite), uavs)
-    suite_scene = _suite_scene(suite)
-    if not scenes and suite_scene:  # a suite on a real city: GU draws over it
-        scenes, gu_seeds = [suite_scene], gu_seeds or SUITE_GU_DRAWS
+    base = with_uavs(config_from(config, sets, suite), uavs)
+    shipped_scene = suite_scene(suite)
+    if not scenes and shipped_scene:  # a suite on a real city: GU draws over it
+        scenes, gu_seeds = [shipped_scene], gu_seeds or SUITE_GU_DRAWS
     if gu_seeds and not scenes:
         fail("--gu-seeds needs --scenes (GU draws over the cities of scenario files)")
     files = _scene_paths(scenes) if scenes else None
@@ -408,9 +375,9 @@ def _evaluation_runs(m, base, scenario, seeds, runs, json_path, run) -> dict:
     """``evaluate --runs``: every shipped run of ``m`` on the same cities, or exit 2."""
     from skytwin.config import ConfigError
     from skytwin.evaluate import parse_seeds, scenario_config
+    from skytwin.learning.seed_runs import evaluate_runs, parse_runs, run_policies
     from skytwin.methods import MODELS_DIR, MethodError
     from skytwin.outputs import prepare_file
-    from skytwin.seedruns import evaluate_runs, parse_runs, run_policies
 
     policy, workers, lower_bound, backend, address = run
     if not m.learned or policy:
@@ -479,24 +446,24 @@ def mission(
     out: str = typer.Option("results/mission", help="output folder"),
     animate: bool = typer.Option(False, help="also write mission.gif"),
     policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
-    shield: str = typer.Option(None, help=_SHIELD_HELP),
+    shield: str = SHIELD,
     scene: str = typer.Option(None, help="fly this scenario file (or shipped scene) instead"),
-    uavs: int = _UAVS_OPTION,
-    suite: str = _SUITE_OPTION,
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    uavs: int = UAVS,
+    suite: str = SUITE,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Fly one DT-assisted mission in a fresh city; pictures and metrics.json in --out."""
+    from skytwin.jobs.mission import run_mission
     from skytwin.methods import MethodError
-    from skytwin.mission import run_mission
     from skytwin.outputs import OutputPathError
     from skytwin.world.city import SceneGenerationError
 
     _one_torch_thread()
     m = _with_shield(_method_or_fail(method, policy), shield)
     _mission_seed(seed)
-    cfg = _with_uavs(_config(config, sets, suite), uavs)
-    scene_file = _scene_file(scene or _suite_scene(suite), cfg)
+    cfg = with_uavs(config_from(config, sets, suite), uavs)
+    scene_file = _scene_file(scene or suite_scene(suite), cfg)
     _check_out_dir(out)
     try:
         result = run_mission(m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file)
@@ -541,19 +508,19 @@ def _out_file(path: str, new: bool = True):
 def scene_export(
     seed: int = typer.Option(..., help="generator seed (held-out city i: 10**6 + i)"),
     out: str = typer.Option(..., help="scenario file to write (.json)"),
-    users: int = typer.Option(None, help="GUs K (default 10)"),
-    buildings: int = typer.Option(None, help="number of buildings (default 8)"),
-    obstacle_ratio: float = typer.Option(None, help="building volume ratio instead"),
-    data_mbit: float = typer.Option(None, help="data per GU [Mbit] (default 10)"),
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    users: int = USERS,
+    buildings: int = BUILDINGS,
+    obstacle_ratio: float = OBSTACLE_RATIO,
+    data_mbit: float = DATA_MBIT,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Write the generator's city and GUs of --seed as a scenario file."""
     from skytwin.evaluate import scenario_config
     from skytwin.scenes.file import export_generated, save_scene_file
     from skytwin.world.city import SceneGenerationError
 
-    base = _config(config, sets)
+    base = config_from(config, sets)
     path = _out_file(out)
     try:
         cfg = scenario_config(base, users, buildings, obstacle_ratio, data_mbit)
@@ -641,11 +608,11 @@ def scene_import_geojson(
     gu_seed: int = typer.Option(0, help="seed of the GU draw"),
     attribution: str = typer.Option(None, help="attribution the data's licence asks for"),
     cell_m: float = typer.Option(None, help="footprint cell [m] (default: the grid cell)"),
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Make a scenario file from GeoJSON building footprints."""
-    cfg = _config(config, sets)
+    cfg = config_from(config, sets)
     opts = _import_options(origin, size, crs, reference, users, gu_seed, attribution, cell_m)
     _import("geojson", file, out, opts, cfg)
 
@@ -660,11 +627,11 @@ def scene_import_osm(
     users: int = typer.Option(None, help="GUs to draw (default 10)"),
     gu_seed: int = typer.Option(0, help="seed of the GU draw"),
     cell_m: float = typer.Option(None, help="footprint cell [m] (default: the grid cell)"),
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Make a scenario file from the buildings of an OSM extract (needs skytwin[osm])."""
-    cfg = _config(config, sets)
+    cfg = config_from(config, sets)
     opts = _import_options(origin, size, "lonlat", reference, users, gu_seed, None, cell_m)
     _import("osm", file, out, opts, cfg)
 
@@ -799,12 +766,12 @@ def figure(
         DEFAULT_MISSION_METHOD, help="method the state and trajectory figures fly"
     ),
     scene: str = typer.Option(None, help="trajectory: fly this scenario file instead"),
-    suite: str = _SUITE_OPTION,
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    suite: str = SUITE,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Rebuild one figure of the paper's section V from the shipped logs and policies."""
-    cfg = _config(config, sets, suite)
+    cfg = config_from(config, sets, suite)
     scene_file = _scene_file(scene, cfg)
     _out_dir(out)
     registry = _experiments()
@@ -848,14 +815,14 @@ def reproduce(
     models: str = typer.Option(None, help="folder of <method>.pt (default: models/)"),
     logs: str = typer.Option(None, help="folder of training logs <method>.csv (results/train)"),
     methods: str = typer.Option(None, help="comma-separated methods the sweeps fly"),
-    suite: str = _SUITE_OPTION,
-    config: str = typer.Option(None, help=_CONFIG_HELP),
-    sets: list[str] = _SET_OPTION,
+    suite: str = SUITE,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
 ) -> None:
     """Rebuild every figure of the paper (from the shipped models, or --retrain)."""
     import time
 
-    cfg = _config(config, sets, suite)
+    cfg = config_from(config, sets, suite)
     _out_dir(out)
     registry = _experiments()
     names = [n.strip() for n in only.split(",")] if only else list(registry.FIGURES)

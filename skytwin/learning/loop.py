@@ -2,7 +2,7 @@
 
 :class:`Learner` is the loop every training in skytwin runs (act, store the agent's
 input, learn, cut at the step budget); it is driven by :func:`train` here (any
-Gymnasium env: the Pendulum benchmark, the tests) and by ``skytwin.training`` (the
+Gymnasium env: the Pendulum benchmark, the tests) and by ``skytwin.learning.method_run`` (the
 methods of the registry: validation cities, the best policy, shipping).
 
 :func:`train` runs the paper's Algorithm 2 loop: uniform random actions for the first
@@ -345,7 +345,7 @@ class _Run:
         """Write checkpoint.pt (call only at an episode boundary, before the reset)."""
         c = self.counters
         state = {
-            "kind": "skytwin.train",
+            "kind": "skytwin.learning.loop",
             **self.learner.state(with_buffer=self.cfg.checkpoint_buffer),
             "counters": {
                 "step": self.learner.step,

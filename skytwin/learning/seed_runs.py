@@ -35,8 +35,8 @@ def seed_dir(out: str | Path, seed: int) -> Path:
 
 def _train_one(task: tuple) -> dict[str, Any]:
     """One seed's run (a task of :func:`skytwin.tasks.run_tasks`)."""
+    from skytwin.learning.method_run import RunSpec, train_method
     from skytwin.methods import get_method
-    from skytwin.training import RunSpec, train_method
 
     name, spec_fields, cfg_tree, out, resume = task
     spec = RunSpec(**spec_fields)
@@ -116,7 +116,7 @@ def ship_seeds(
 
     The lowest seed's policy (and record) is also the default ``models/<name>.pt``.
     """
-    from skytwin.training import ship_run
+    from skytwin.learning.method_run import ship_run
 
     records = []
     for s in seeds:

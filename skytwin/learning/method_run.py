@@ -46,10 +46,10 @@ from skytwin.agents.logbook import (
     episode_row,
 )
 from skytwin.config import Config, to_dict
+from skytwin.learning.loop import Learner, TrainingDivergedError, TrainingError
 from skytwin.methods import Method
 from skytwin.seeds import VALIDATION_SEED_BASE, split_base
 from skytwin.threads import set_torch_threads
-from skytwin.train import Learner, TrainingDivergedError, TrainingError
 
 VALIDATION_EPISODES = 10
 SELECTION_CITIES = 30
@@ -170,7 +170,7 @@ class _Run:
     def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
         """One training episode on a fresh city; its CSV row and its last losses.
 
-        The episode is :meth:`skytwin.train.Learner.episode`, cut at the run's steps.
+        The episode is :meth:`skytwin.learning.loop.Learner.episode`, cut at the run's steps.
         """
         from skytwin.agents.td3 import NonFiniteLossError
 
