@@ -29,7 +29,7 @@ import torch
 
 from skytwin.agents import TD3Agent
 from skytwin.config import TD3Config
-from skytwin.train import RunConfig, evaluate, train
+from skytwin.learning.loop import RunConfig, evaluate, train
 
 ENV = "Pendulum-v1"
 EVAL_SEED, EVAL_EPISODES = 1_000_000, 10

@@ -38,7 +38,7 @@ from gymnasium import spaces
 from skytwin.agents import ReplayBuffer, TD3Agent, n_parameters
 from skytwin.config import TD3Config
 from skytwin.env.ego_state import ego_dim
-from skytwin.train import available_cores
+from skytwin.learning.loop import available_cores
 
 MAPS = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)
 EGO = spaces.Box(-1.0, 1.0, (ego_dim(),), np.float32)
