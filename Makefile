@@ -11,7 +11,7 @@ BIN := $(VENV)/bin
 # on a GPU machine: make test TORCH_SPEC=torch
 TORCH_SPEC ?= torch==2.13.0
 
-.PHONY: test mission lint bench clean
+.PHONY: test mission lint docs bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,5 +36,10 @@ mission: $(VENV)/.installed
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
 
+# The documentation site (mkdocs.yml, docs/) into site/, strict: a broken link fails.
+# NO_MKDOCS_2_WARNING silences mkdocs-material's banner about its end of life.
+docs: $(VENV)/.installed-test
+	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict
+
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache site

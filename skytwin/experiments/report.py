@@ -1,8 +1,10 @@
 """Markdown tables of the figure CSVs, for ``results/REPORT.md``.
 
-``python -m skytwin.experiments.report --readme README.md`` refreshes the README's
-generated tables (:func:`readme_blocks`). ``python -m skytwin.experiments.report
-[FOLDER]`` prints, for each sweep figure, one table
+``python -m skytwin.experiments.report --pages`` refreshes every generated table of the
+README and of the documentation site in one call (:func:`fill_pages`: the README's
+summary, the full tables of ``docs/results.md``, the method table of
+``docs/concepts.md``; :func:`page_blocks`); ``--readme FILE...`` fills the files given.
+``python -m skytwin.experiments.report [FOLDER]`` prints, for each sweep figure, one table
 (points x methods) of the mean mission time with failures at the limit, its 95% CI,
 and the completed / flown missions; the mean over completed missions only; the
 convergence summary; and the held-out evaluation table of ``results/evaluation/``
@@ -20,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
-from skytwin.methods import families, models_dir
+from skytwin.methods import DEFAULT_MISSION_METHOD, METHODS, families, models_dir
 from skytwin.methods import paired as method_pairs
 from skytwin.paths import results_dir
 
@@ -368,8 +370,92 @@ def fleet_table(path: Path = FIGURES_DIR / "fig_fleet.csv") -> str:
     return "\n".join(lines)
 
 
+SUMMARY_METHODS = (
+    *(name for name, m in METHODS.items() if m.faithful),
+    DEFAULT_MISSION_METHOD,
+    "scripted-map-narrow",
+    "planner-oracle",
+    "planner-twin",
+)
+"""The README's one table: the paper's four, the default (best DT-assisted) method and
+its yardstick (added by :func:`summary_table`), the fastest fixed action of the held-out
+evaluation (the clamped-band envs' ``scripted-map-safe``, ``-cone`` and ``-narrow`` tie;
+``-narrow`` is the yardstick of the map-state agents closest to the oracle) and the
+planners."""
+
+
+def summary_table(
+    methods: tuple[str, ...] = SUMMARY_METHODS,
+    folder: Path = EVALUATION_DIR,
+    dense: Path = DENSE_DIR,
+) -> str:
+    """The README's summary: held-out and dense-city results of a few methods.
+
+    One row per method of ``methods`` evaluated in ``folder`` (the default method's
+    yardstick follows it): what it is (the registry's help line), completion, mission
+    time over completed missions and its ratio to ``planner-oracle``, and completion and
+    time on the same cities at obstacle ratio 0.10 (``dense``).
+    """
+    from skytwin.methods import yardstick
+
+    names = list(dict.fromkeys(methods))
+    if DEFAULT_MISSION_METHOD in names:
+        ref = yardstick(METHODS[DEFAULT_MISSION_METHOD])
+        if ref is not None and ref.name not in names:
+            names.insert(names.index(DEFAULT_MISSION_METHOD) + 1, ref.name)
+    runs, dense_runs = _runs(folder), _runs(dense) if dense.is_dir() else {}
+    oracle = _oracle_times(runs)
+    lines = [
+        "| method | what it is | completed | mission time [s] | x oracle | GUs served "
+        "| dense cities: completed | dense: time [s] |",
+        "|---" * 8 + "|",
+    ]
+    for m in (n for n in names if n in runs):
+        a = runs[m]["aggregate"]
+        t = a.get("mission_time_s_mean")
+        d = dense_runs.get(m, {}).get("aggregate")
+        dt = None if d is None else d.get("mission_time_s_mean")
+        dense_done = "not flown" if d is None else f"{d['completion_rate']:.0%}"
+        lines.append(
+            f"| `{m}` | {_md(METHODS[m].description)} | {a['completion_rate']:.0%} | "
+            f"{'-' if t is None else f'{t:.1f}'} | {_fmt(_ratio(runs[m]['scenarios'], oracle), 2)} "
+            f"| {a['served_mean']:.2f} | {dense_done} | {'-' if dt is None else f'{dt:.1f}'} |"
+        )
+    return "\n".join(lines)
+
+
+def _md(text: str) -> str:
+    """``text`` for a Markdown table cell (a ``*`` of a name pattern stays a ``*``)."""
+    return text.replace("*", "\\*").replace("|", "\\|")
+
+
+def methods_table() -> str:
+    """Every method of the registry (:data:`skytwin.methods.METHODS`) with its axes."""
+    lines = [
+        "| method | kind | algorithm | shield | state | heading frame | substitution "
+        "| band | nets | changes from the paper | what it is |",
+        "|---" * 11 + "|",
+    ]
+    for name, m in METHODS.items():
+        learned = m.kind == "learned"
+        lines.append(
+            f"| `{name}` | {m.kind} | {m.algo or m.planner or '-'} | `{m.shield}` | "
+            f"{m.state if m.kind != 'planner' else '-'} | "
+            f"{m.frame if m.kind != 'planner' else '-'} | {'yes' if m.substitute else 'no'} | "
+            f"{m.boundary} | {m.preset if learned else '-'} | "
+            f"{changes_from_paper(name) if m.kind != 'planner' else 'a classical planner'} | "
+            f"{_md(m.description)} |"
+        )
+    return "\n".join(lines)
+
+
+def page_blocks() -> dict[str, str]:
+    """Every generated block of the README and the docs pages, by marker name."""
+    return readme_blocks() | {"summary": summary_table(), "methods": methods_table()}
+
+
 def readme_blocks() -> dict[str, str]:
-    """The README's generated tables, by their ``<!-- name -->`` markers."""
+    """The result tables, by their ``<!-- name -->`` markers (``docs/results.md``)."""
     return {
         "eval-table": evaluation_table(),
         "pairs": paired_table(),
@@ -400,18 +486,51 @@ def _suite_blocks() -> dict[str, str]:
     return blocks
 
 
-def fill_markdown(path: Path, blocks: dict[str, str]) -> list[str]:
-    """Replace each ``<!-- name -->...<!-- /name -->`` block of ``path``; the names done."""
+def fill_text(text: str, blocks: dict[str, str]) -> tuple[str, list[str]]:
+    """``text`` with each ``<!-- name -->...<!-- /name -->`` block replaced; the names done."""
     import re
 
-    text, done = path.read_text(encoding="utf-8"), []
+    done = []
     for name, table in blocks.items():
         pattern = rf"<!-- {re.escape(name)} -->.*?<!-- /{re.escape(name)} -->"
         block = f"<!-- {name} -->\n{table}\n<!-- /{name} -->"
         text, n = re.subn(pattern, lambda _, block=block: block, text, flags=re.S)
         done += [name] * bool(n)
+    return text, done
+
+
+def fill_markdown(path: Path, blocks: dict[str, str]) -> list[str]:
+    """Replace each ``<!-- name -->...<!-- /name -->`` block of ``path``; the names done."""
+    text, done = fill_text(path.read_text(encoding="utf-8"), blocks)
     path.write_text(text, encoding="utf-8")
     return done
+
+
+def pages(root: Path) -> list[Path]:
+    """The Markdown files that may hold generated blocks: the README and ``docs/**/*.md``."""
+    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+
+
+def fill_pages(root: Path | None = None, blocks: dict[str, str] | None = None) -> dict:
+    """Refresh every generated block of the README and the docs pages under ``root``.
+
+    ``root`` defaults to the source checkout, ``blocks`` to :func:`page_blocks`. A file
+    is rewritten only where a block changed. Returns the blocks filled, by file.
+    """
+    from skytwin.paths import source_root
+
+    root = root or source_root() or Path.cwd()
+    blocks, filled = (page_blocks() if blocks is None else blocks), {}
+    for path in pages(root):
+        if not path.is_file():
+            continue
+        before = path.read_text(encoding="utf-8")
+        text, done = fill_text(before, blocks)
+        if text != before:
+            path.write_text(text, encoding="utf-8")
+        if done:
+            filled[str(path.relative_to(root))] = done
+    return filled
 
 
 def main(folder: Path = FIGURES_DIR) -> None:
@@ -434,8 +553,12 @@ def main(folder: Path = FIGURES_DIR) -> None:
         print(f"### pairs, obstacle ratio 0.10\n\n{paired_table(DENSE_DIR)}\n")
 
 
-if __name__ == "__main__":  # python -m skytwin.experiments.report [FOLDER | --readme FILE]
-    if sys.argv[1:2] == ["--readme"]:
-        print("filled:", ", ".join(fill_markdown(Path(sys.argv[2]), readme_blocks())))
+if __name__ == "__main__":  # ... report [FOLDER | --pages | --readme FILE...]
+    if sys.argv[1:2] == ["--pages"]:
+        for name, done in fill_pages().items():
+            print(f"{name}: filled", ", ".join(done))
+    elif sys.argv[1:2] == ["--readme"]:
+        for page in sys.argv[2:]:
+            print(f"{page}: filled", ", ".join(fill_markdown(Path(page), page_blocks())))
     else:
         main(Path(sys.argv[1]) if len(sys.argv) > 1 else FIGURES_DIR)

@@ -49,7 +49,7 @@ def merge_cells(
             ``origin + [ix, ix + 1) * cell_x`` by ``origin + [iy, iy + 1) * cell_y``.
         cell_x_m: cell side along x [m].
         cell_y_m: cell side along y [m].
-        origin_m: the lower-left corner of cell [0, 0] [m].
+        origin_m: the lower-left corner of cell ``[0, 0]`` [m].
 
     Returns:
         ``(box_min_m, box_max_m)``, each (B, 3) [m]; z runs from 0 to the height.
@@ -88,7 +88,7 @@ def _row_runs(row: np.ndarray) -> list[tuple[int, int, float]]:
 
 
 def rects_at_altitude(box_min_m, box_max_m, altitude_m: float, clearance_m: float):
-    """(R, 4) rectangles [x0, y0, x1, y1] [m] of the boxes that reach altitude - clearance."""
+    """(R, 4) rectangles ``[x0, y0, x1, y1]`` [m] of the boxes that reach altitude - clearance."""
     lo, hi = np.asarray(box_min_m).reshape(-1, 3), np.asarray(box_max_m).reshape(-1, 3)
     tall = hi[:, 2] >= altitude_m - clearance_m
     return np.column_stack((lo[tall, :2], hi[tall, :2]))
@@ -103,7 +103,7 @@ def segments_hit_rects(p: np.ndarray, q: np.ndarray, rects: np.ndarray) -> np.nd
     Args:
         p: (S, 2) starts [m].
         q: (S, 2) ends [m].
-        rects: (R, 4) [x0, y0, x1, y1] [m].
+        rects: (R, 4) ``[x0, y0, x1, y1]`` [m].
     """
     p = np.asarray(p, dtype=float).reshape(-1, 2)
     q = np.asarray(q, dtype=float).reshape(-1, 2)
@@ -134,7 +134,7 @@ class VisibilityGraph:
     """Exact shortest paths in the plane among rectangles grown by ``grow_m``.
 
     Args:
-        rects: (R, 4) obstacle rectangles [x0, y0, x1, y1] [m] (ungrown).
+        rects: (R, 4) obstacle rectangles ``[x0, y0, x1, y1]`` [m] (ungrown).
         grow_m: growth on every side: paths keep at least this far (Chebyshev) [m].
         size_xy_m: (size_x, size_y) of the area; corners outside it are dropped.
         corner_pad_m: extra growth of the corner nodes beyond ``grow_m`` [m].
