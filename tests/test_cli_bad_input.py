@@ -16,8 +16,9 @@ COMMANDS = {
     "scene-export": ["scene", "export", "--seed", "0", "--out", "{tmp}/new.json"],
     "scene-import": ["scene", "import-geojson", "--out", "{tmp}/new.json", "{tmp}/ok.geojson"],
     "scene-show": ["scene", "show", "--out", "{tmp}/new.png"],
+    "view": ["view"],
 }
-CONFIG_COMMANDS = [cmd for cmd in COMMANDS if cmd != "scene-show"]
+CONFIG_COMMANDS = [cmd for cmd in COMMANDS if cmd not in ("scene-show", "view")]
 CONFIG_CASES = {  # class -> (extra arguments, message)
     "missing config": (["--config", "{tmp}/missing.toml"], "cannot read it"),
     "config not TOML": (["--config", "{tmp}/bad.toml"], "not valid TOML"),
@@ -108,6 +109,15 @@ TABLE = [
     ("scene-import", "NaN coordinate", ["{tmp}/nan.geojson"], "not finite"),
     ("scene-import", "negative height", ["{tmp}/neg.geojson"], "height = -5"),
     ("scene-import", "unknown geometry", ["{tmp}/line.geojson"], "geometry type 'LineString'"),
+    # issue 25: the mission viewer
+    ("view", "not a mission folder", ["{tmp}/empty"],
+     "/empty' is not a mission folder: no replay.npz"),
+    ("view", "no such folder", ["{tmp}/none"], "no such folder; expected a mission folder"),
+    ("view", "a file, not a folder", ["{tmp}/afile"], "is a file; expected a mission folder"),
+    ("view", "corrupt replay", ["{tmp}/badrun"], "is not a readable replay"),
+    ("view", "output is a folder", ["{tmp}/badrun", "--out", "{tmp}/empty"], "is a folder"),
+    ("view", "output under a file", ["{tmp}/badrun", "--out", "{tmp}/afile/x.html"],
+     "existing file"),
 ]  # fmt: skip
 
 
@@ -122,6 +132,8 @@ def files(tmp_path_factory):
     (tmp / "broken" / "checkpoint.pt").write_bytes(b"\x80\x02truncated")
     (tmp / "empty").mkdir()
     (tmp / "outdir" / "trajectory_2d.png").mkdir(parents=True)
+    (tmp / "badrun").mkdir()
+    (tmp / "badrun" / "replay.npz").write_bytes(b"PK\x03\x04 not an archive")
     _scene_files(tmp)
     run = tmp / "run"
     args = ["train", "--method", "dt-td3-ego-safe", "--steps", "120", "--out", str(run)]

@@ -11,7 +11,10 @@ from skytwin.config import Config
 from skytwin.jobs.mission import MISSION_SEED_BASE, run_mission, summary_line
 from skytwin.methods import MethodError, get_method, make_env
 
-FILES = ("trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json", "flight.csv")
+FILES = (
+    "trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json", "flight.csv",
+    "replay.npz",
+)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -80,13 +83,14 @@ def test_mission_errors(tmp_path):
 def test_the_pictures_draw_each_slots_served_state():
     """served_at(frame) grows from none to the final served set; the recorder's slots
     agree with the simulator's service log, slot by slot."""
-    from skytwin.jobs.mission import _Recorder, mission_record
+    from skytwin.jobs.mission import mission_record
     from skytwin.methods import load_policy
+    from skytwin.replay import Recorder
     from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 
     method, cfg = get_method("scripted-ego-safe"), Config()
-    env, recorder = make_env(method, cfg), _Recorder(keep_frames=False)
+    env, recorder = make_env(method, cfg), Recorder(keep_frames=False)
     served_log = []
 
     def on_step(e):

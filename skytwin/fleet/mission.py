@@ -1,4 +1,8 @@
-"""``skytwin mission --uavs N``: one fleet mission, its pictures and ``metrics.json``."""
+"""``skytwin mission --uavs N``: one fleet mission, its pictures and ``metrics.json``.
+
+Also ``replay.npz`` (the fleet slot by slot, ``skytwin.replay``) and with ``html`` the
+viewer ``mission.html`` (``skytwin.viewer``), as a single UAV's mission.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +16,7 @@ from skytwin.config import Config, to_dict
 from skytwin.fleet.core import Fleet, fly_fleet
 from skytwin.methods import Method
 from skytwin.outputs import write_text
+from skytwin.replay import Recorder, fleet_replay
 
 
 def fleet_record(fleet: Fleet) -> dict[str, Any]:
@@ -59,17 +64,20 @@ def run_fleet_mission(
     out: Path,
     animate: bool,
     policy_path: str | None,
+    html: bool = False,
 ) -> dict:
-    """Fly the fleet on ``scene``; write trajectory_2d/3d.png, metrics.json (mission.gif)."""
+    """Fly the fleet on ``scene``; write the pictures, replay.npz, metrics.json (GIF, page)."""
     from skytwin.fleet.plot_fleet import (
         animate_fleet,
         plot_fleet_2d,
         plot_fleet_3d,
         plot_fleet_twin,
     )
+    from skytwin.viewer import write_replay
 
     fleet = Fleet(method, cfg, policy_path)
-    metrics = fly_fleet(fleet, scene, seed=scene_seed)
+    recorder = Recorder()
+    metrics = fly_fleet(fleet, scene, seed=scene_seed, on_step=recorder.fleet_step)
     rec = fleet_record(fleet)
     title = fleet_summary(method.name, where, metrics)
     files = [
@@ -79,6 +87,7 @@ def run_fleet_mission(
     ]
     if animate:
         files.append(animate_fleet(rec, out / "mission.gif").name)
+    files += write_replay(fleet_replay(fleet, recorder, metrics, title), out, html)
     result = {
         "method": method.name,
         "shield": method.shield,

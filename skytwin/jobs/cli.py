@@ -445,6 +445,9 @@ def mission(
     seed: int = typer.Option(0, help="city index (city seed 2 * 10**6 + seed)"),
     out: str = typer.Option("results/mission", help="output folder"),
     animate: bool = typer.Option(False, help="also write mission.gif"),
+    html: bool = typer.Option(
+        False, help="also write mission.html, the viewer: the mission in 3-D, slot by slot"
+    ),
     policy: str = typer.Option(None, help="policy file (default models/<method>.pt)"),
     shield: str = SHIELD,
     scene: str = typer.Option(None, help="fly this scenario file (or shipped scene) instead"),
@@ -466,11 +469,60 @@ def mission(
     scene_file = _scene_file(scene or suite_scene(suite), cfg)
     _check_out_dir(out)
     try:
-        result = run_mission(m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file)
+        result = run_mission(
+            m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file, html=html
+        )
     except (MethodError, SceneGenerationError, OutputPathError, ValueError) as err:
         fail(str(err))
     typer.echo(result["summary"])
     typer.echo(f"wrote {', '.join(result['files'])} in {out}")
+
+
+@app.command()
+def view(
+    run_dir: str = typer.Argument(..., help="a mission or fleet folder (skytwin mission --out)"),
+    out: str = typer.Option(None, help="page to write (default RUN_DIR/mission.html)"),
+) -> None:
+    """Write the mission viewer of a flown mission: one offline HTML page (skytwin.viewer)."""
+    from skytwin.outputs import OutputPathError, prepare_file
+    from skytwin.replay import ReplayError, load_replay
+    from skytwin.viewer import PAGE_FILE, write_page
+
+    replay_path = _replay_path(run_dir)
+    page = Path(out) if out else Path(run_dir) / PAGE_FILE
+    _check_page(page)
+    try:
+        replay = load_replay(replay_path)
+        write_page(replay, prepare_file(page, "--out"))
+    except (ReplayError, OutputPathError) as err:
+        fail(str(err))
+    typer.echo(f"wrote {page} ({replay.n_slots} slots, {replay.n_uavs} UAV(s))")
+
+
+def _replay_path(run_dir: str) -> Path:
+    """The ``replay.npz`` of mission folder ``run_dir``, or exit 2 naming what was expected."""
+    from skytwin.replay import REPLAY_FILE
+
+    folder = Path(run_dir)
+    expected = f"a mission folder holding {REPLAY_FILE} (written by skytwin mission --out)"
+    if not folder.is_dir():
+        what = "is a file" if folder.exists() else "no such folder"
+        fail(f"RUN_DIR {run_dir!r}: {what}; expected {expected}")
+    if not (folder / REPLAY_FILE).is_file():
+        fail(f"RUN_DIR {run_dir!r} is not a mission folder: no {REPLAY_FILE}; expected {expected}")
+    return folder / REPLAY_FILE
+
+
+def _check_page(page: Path) -> None:
+    """The page's path can be written (not a folder, its folder creatable), or exit 2."""
+    from skytwin.outputs import OutputPathError, check_dir
+
+    if page.is_dir():
+        fail(f"--out {str(page)!r} is a folder; give a file name")
+    try:
+        check_dir(page.parent, "--out folder")
+    except OutputPathError as err:
+        fail(str(err))
 
 
 scene_app = typer.Typer(

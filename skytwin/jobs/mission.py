@@ -14,7 +14,10 @@ Writes into the output folder:
 - ``flight.csv``: the flight as data, one row per slot (:data:`FLIGHT_COLUMNS`): where the
   UAV was, the move it was commanded, whether the shield vetoed it, a crash or a clamp,
   the target and the served GU with the rate and the data of the slot;
-- with ``animate``: ``mission.gif``, the flight with the twin map filling in.
+- ``replay.npz``: the mission slot by slot (``skytwin.replay``), for ``skytwin view``;
+- with ``animate``: ``mission.gif``, the flight with the twin map filling in;
+- with ``html``: ``mission.html``, the viewer (``skytwin.viewer``): the city in 3-D, a
+  slot slider, the twin filling in, one offline page.
 
 The city of ``--seed S`` of a suite other than ``paper`` comes from the suite's own seed
 block (``skytwin.seeds``). Every output file is checked before the flight starts.
@@ -31,6 +34,9 @@ import numpy as np
 from skytwin.config import Config, to_dict
 from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method, load_policy, make_env
 from skytwin.outputs import prepare_dir, write_text
+from skytwin.replay import FLIGHT_COLUMNS as FLIGHT_COLUMNS  # re-export
+from skytwin.replay import Recorder, mission_replay
+from skytwin.replay import flight_row as flight_row  # re-export
 from skytwin.rollout import fly
 from skytwin.seeds import MISSION_SEED_BASE as MISSION_SEED_BASE  # re-export
 from skytwin.seeds import split_base
@@ -42,27 +48,11 @@ OUTPUT_FILES = (
     "twin_map.png",
     "metrics.json",
     "flight.csv",
+    "replay.npz",
     "mission.gif",
+    "mission.html",
 )
 """Every file a mission may write in its folder (checked before the flight)."""
-
-FLIGHT_COLUMNS = (
-    "slot", "x_m", "y_m", "z_m", "proposed_x_m", "proposed_y_m", "proposed_z_m",
-    "speed_mps", "vetoed", "crash", "clamped", "target_gu", "served_gu", "rate_mbps",
-    "data_mbit", "revealed_cells",
-)  # fmt: skip
-"""The columns of ``flight.csv`` (slot 0 is the start; -1 means no GU)."""
-
-
-def flight_row(outcome: Any) -> list:
-    """One ``flight.csv`` row of a slot's ``SlotOutcome``."""
-    p, q = outcome.position_m, outcome.proposed_m
-    return [
-        outcome.t, *(round(float(v), 3) for v in (*p, *q)), round(float(outcome.speed_mps), 3),
-        int(outcome.averted), int(outcome.crash), int(outcome.clamped), int(outcome.target_user),
-        int(outcome.served_user), round(outcome.rate_uk_bps / 1e6, 4), round(outcome.bits / 1e6, 4),
-        int(outcome.revealed_cells),
-    ]  # fmt: skip
 
 
 def flight_csv(rows: list[list]) -> str:
@@ -87,30 +77,6 @@ def check_outputs(out: Path) -> None:
 
     for name in OUTPUT_FILES:
         prepare_file(out / name, option="--out")
-
-
-class _Recorder:
-    """Keeps the twin mask (for the GIF), the served GUs and the flight after every slot."""
-
-    def __init__(self, keep_frames: bool) -> None:
-        self.keep_frames = keep_frames
-        self.frames: list[np.ndarray] = []
-        self.served_slot: np.ndarray | None = None
-        self.frame = 0
-        self.rows: list[list] = []
-
-    def __call__(self, env: Any) -> None:
-        sim = env.unwrapped.sim
-        outcome = env.unwrapped.last_outcome
-        if outcome is not None and outcome.t == sim.t and sim.t > 0:
-            self.rows.append(flight_row(outcome))
-        served = np.asarray(sim.served, dtype=bool)
-        if self.served_slot is None:
-            self.served_slot = np.full(len(served), -1)
-        self.served_slot[served & (self.served_slot < 0)] = self.frame
-        self.frame += 1
-        if self.keep_frames:
-            self.frames.append(np.array(sim.known, dtype=bool))
 
 
 def mission_record(
@@ -172,6 +138,13 @@ def _counts_text(metrics: dict) -> str:
     return text
 
 
+def _replay_files(replay: Any, out: Path, html: bool) -> list[str]:
+    """Write ``replay.npz`` (with ``html`` also ``mission.html``); the names written."""
+    from skytwin.viewer import write_replay
+
+    return write_replay(replay, out, html)
+
+
 def _draw(rec: Any, out: Path, title: str, animate: bool) -> list[str]:
     from skytwin.plot import animate_mission, plot_trajectory_2d, plot_trajectory_3d, plot_twin_map
 
@@ -193,6 +166,7 @@ def run_mission(
     policy_path: str | Path | None = None,
     cfg: Config | None = None,
     scene_file: Any = None,
+    html: bool = False,
 ) -> dict:
     """Fly one deterministic mission and write its pictures and ``metrics.json``.
 
@@ -205,6 +179,7 @@ def run_mission(
         cfg: scenario config (default the paper's).
         scene_file: a ``skytwin.scenes.file.SceneFile`` to fly instead of city ``seed``
             (its area, BS, start, GUs and buildings; the flight seeded with its seed).
+        html: also write the viewer, ``mission.html``.
 
     Returns:
         The content of ``metrics.json``.
@@ -226,18 +201,22 @@ def run_mission(
 
         out = prepare_dir(out)
         check_outputs(out)
-        return run_fleet_mission(method, cfg, scene, scene_seed, where, out, animate, policy_path)
+        return run_fleet_mission(
+            method, cfg, scene, scene_seed, where, out, animate, policy_path, html
+        )
     policy = load_policy(method, cfg, policy_path)
     out = prepare_dir(out)  # the city and the policy are good: only now is the folder made
     check_outputs(out)
     env = make_env(method, cfg)
-    recorder = _Recorder(animate)
+    recorder = Recorder(animate)
     metrics = fly(env, policy, scene, seed=scene_seed, on_step=recorder)
     rec = mission_record(env, metrics, recorder.frames, recorder.served_slot)
     title = f"{method.name}, {where}: " + ("completed" if metrics["completed"] else "not completed")
     files = _draw(rec, out, title, animate)
-    write_text(out / "flight.csv", flight_csv(recorder.rows), option="--out")
+    write_text(out / "flight.csv", flight_csv(recorder.rows[0]), option="--out")
     files += ["flight.csv"]
+    summary = summary_line(method.name, where, metrics)
+    files += _replay_files(mission_replay(env, recorder, metrics, summary), out, html)
     result = _result(method, seed, rec, metrics, files + ["metrics.json"], policy_path)
     result["scene_seed"] = scene_seed
     if scene_file is not None:
