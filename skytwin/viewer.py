@@ -181,15 +181,18 @@ def slot_text(replay: Replay, uav: int, slot: int) -> str:
 
 
 def path_trace(replay: Replay, uav: int, slot: int, texts: list[list[str]]) -> go.Scatter3d:
-    """UAV ``uav``'s path flown by ``slot``, coloured by altitude, hover text per slot."""
-    trail = replay.trail_m[uav, : slot + 1]
+    """UAV ``uav``'s path flown by ``slot``, coloured by altitude, hover text per slot.
+
+    The text is every slot's (a frame sends only the points; point i keeps text i).
+    """
+    trail = replay.trail_m[uav, : slot + 1].astype(np.float32)  # mm enough: half the bytes
     return go.Scatter3d(
         x=trail[:, 0], y=trail[:, 1], z=trail[:, 2], mode="lines",
         line={"color": trail[:, 2], "colorscale": PATH_COLORSCALE, "cmin": 0,
               "cmax": float(replay.size_m[2]), "width": 5, "showscale": uav == 0,
               "colorbar": {"title": {"text": "altitude [m]"}, "len": 0.6}},
         name="UAV path (colour: altitude)", legendgroup="path", showlegend=uav == 0,
-        text=texts[uav][: slot + 1], hoverinfo="text",
+        text=texts[uav], hoverinfo="text",
     )  # fmt: skip
 
 
@@ -302,9 +305,7 @@ def _twin_faces(twin: TwinCells, slot: int) -> go.Mesh3d:
 
 
 def _path(trace: go.Scatter3d) -> go.Scatter3d:
-    return go.Scatter3d(
-        x=trace.x, y=trace.y, z=trace.z, line={"color": trace.line.color}, text=trace.text
-    )
+    return go.Scatter3d(x=trace.x, y=trace.y, z=trace.z, line={"color": trace.line.color})
 
 
 def _positions(trace: go.Scatter3d) -> go.Scatter3d:
