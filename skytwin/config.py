@@ -375,6 +375,67 @@ class TD3Config(_Validated):
     """Uniform-random steps before learning starts."""
 
 
+SENSING_MODELS = ("none", "isac")
+
+
+@dataclass(frozen=True)
+class SensingConfig(_Validated):
+    """The ISAC echoes the twin is built from (docs/design.md section 11).
+
+    ``model = "none"``: perfect sensing, every footprint cell revealed with its true
+    height (the paper; bit for bit the model before this section existed). ``"isac"``:
+    per slot and footprint cell a detection with probability ``detection_probability``
+    (occupied cells) or a false alarm with ``false_alarm_probability`` (free ones), with
+    Gaussian height and position errors, fused by an occupancy twin
+    (``skytwin.twin.occupancy``). Defaults: 3GPP TS 22.137 (Rel-19) sensing service
+    categories quote missed detection 1-5 %, false alarm 2-5 % and horizontal accuracy
+    1-10 m for UAV and object sensing; the defaults sit inside those ranges.
+    """
+
+    model: str = "none"
+    """``none`` (perfect twin) or ``isac`` (noisy echoes, occupancy twin)."""
+    detection_probability: float = _rng(0.95, 0.0, 1.0, lo_open=True)
+    """P_D: an occupied cell in the footprint is detected in a slot (missed: 5 %)."""
+    false_alarm_probability: float = _rng(0.03, 0.0, 1.0)
+    """P_FA: a free cell in the footprint raises a detection in a slot."""
+    height_error_m: float = _rng(2.0, 0.0, 100.0)
+    """Standard deviation of a detection's height [m]."""
+    position_error_m: float = _rng(1.0, 0.0, 100.0)
+    """Standard deviation of a detection's position, per horizontal axis [m]."""
+    error_growth_per_100m: float = _rng(0.0, 0.0, 10.0)
+    """Both deviations grow by 1 + g * slant range / 100 m (0: constant)."""
+    occupied_probability: float = _rng(0.5, 0.0, 1.0, lo_open=True)
+    """A cell is occupied above this probability (log-odds threshold)."""
+    free_probability: float = _rng(0.1, 0.0, 1.0)
+    """A cell is free below this probability; in between it is uncertain."""
+    clamp_min_probability: float = _rng(0.01, 0.0, 0.5, lo_open=True)
+    """The log-odds never fall below this probability (OctoMap's clamping)."""
+    clamp_max_probability: float = _rng(0.999, 0.5, 1.0)
+    """The log-odds never rise above this probability."""
+
+    def _check(self) -> None:
+        if self.model not in SENSING_MODELS:
+            raise ConfigError(
+                f"sensing.model = {self.model!r} is unknown; allowed {SENSING_MODELS}"
+            )
+        if self.false_alarm_probability >= self.detection_probability:
+            raise ConfigError(
+                f"sensing.false_alarm_probability = {self.false_alarm_probability} must be below "
+                f"sensing.detection_probability = {self.detection_probability}"
+            )
+        if not self.free_probability < self.occupied_probability < self.clamp_max_probability:
+            raise ConfigError(
+                "sensing: need free_probability < occupied_probability < clamp_max_probability, "
+                f"got {self.free_probability}, {self.occupied_probability}, "
+                f"{self.clamp_max_probability}"
+            )
+        if not self.clamp_min_probability < self.free_probability:
+            raise ConfigError(
+                f"sensing.clamp_min_probability = {self.clamp_min_probability} must be below "
+                f"sensing.free_probability = {self.free_probability}"
+            )
+
+
 @dataclass(frozen=True)
 class Config(_Validated):
     """The whole configuration; every section has the paper's defaults."""
@@ -389,6 +450,7 @@ class Config(_Validated):
     reward: RewardConfig = field(default_factory=RewardConfig)
     td3: TD3Config = field(default_factory=TD3Config)
     fleet: FleetConfig = field(default_factory=FleetConfig)
+    sensing: SensingConfig = field(default_factory=SensingConfig)
 
     def _check(self) -> None:
         x, y, z = self.uav.start_m

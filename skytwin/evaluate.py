@@ -29,7 +29,7 @@ import numpy as np
 from skytwin.config import Config, from_dict, to_dict
 from skytwin.env.lawn import scenario_config as scenario_config  # re-export
 from skytwin.methods import Method, get_method, load_policy, make_env
-from skytwin.rollout import EXTRA_COUNTS, fly
+from skytwin.rollout import EXTRA_COUNTS, SENSING_KEYS, fly
 from skytwin.seeds import EVALUATION_SEED_BASE, split_base
 from skytwin.tasks import run_tasks
 from skytwin.world.city import scene_from_seed
@@ -176,7 +176,7 @@ def aggregate(rows: Sequence[dict]) -> dict:
     """
     done = [r for r in rows if r["completed"]]
     extra = _per_uav(rows) if rows and all(r.get("per_uav") for r in rows) else {}
-    for key in ("lower_bound_s", *EXTRA_COUNTS, *FLEET_KEYS):
+    for key in ("lower_bound_s", *EXTRA_COUNTS, *FLEET_KEYS, *SENSING_KEYS):
         if rows and all(key in r for r in rows):
             extra[f"{key}_mean"] = _mean([r[key] for r in rows])
     return extra | {

@@ -16,6 +16,8 @@ from skytwin.env.lawn import METRIC_NAMES as METRIC_KEYS
 
 EXTRA_COUNTS = ("substitutions", "substitutions_boundary", "substitutions_obstacle", "clamps")
 """Per-mission counts some envs report in ``info``, kept in a mission's metrics."""
+SENSING_KEYS = ("spurious_vetoes", "map_precision", "map_recall")
+"""Per-mission numbers of noisy sensing (``sensing.model = "isac"``), kept when present."""
 
 
 def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None) -> dict:
@@ -50,6 +52,9 @@ def fly_metrics(info: dict) -> dict:
     for key in EXTRA_COUNTS:  # substitutions (skytwin.env.substitute), clamps (uav.boundary)
         if key in info:
             metrics[key] = int(info[key])
+    for key in SENSING_KEYS:
+        if key in info:
+            metrics[key] = _plain(info[key])
     return metrics
 
 

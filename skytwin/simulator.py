@@ -49,9 +49,10 @@ import numpy as np
 from skytwin.config import Config
 from skytwin.radio.channel import large_scale_loss_db, rate_bps
 from skytwin.radio.fading import fading_power
+from skytwin.twin.occupancy import make_twin
 from skytwin.twin.sensing import grid_of
 from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
-from skytwin.twin.twinmap import CoverageMap, TwinMap, sense_and_cover
+from skytwin.twin.twinmap import CoverageMap, TruthView, TwinMap, sense_and_cover
 from skytwin.world.city import height_map_m
 from skytwin.world.geometry import line_of_sight
 from skytwin.world.kinematics import clamp_into_box, heading_rad, move_floats
@@ -140,7 +141,9 @@ class Simulator:
         self._los_index = BoxIndex(scene.box_min_m, scene.box_max_m, 0.0)
         self.true_height_m = height_map_m(scene, cfg.area)
         self.true_height_m.setflags(write=False)
-        self._twin = TwinMap(grid, self.true_height_m)
+        self._twin = make_twin(cfg, grid, self.true_height_m, rng)
+        self.truth_view = TruthView(self.true_height_m)
+        self._noisy = cfg.sensing.model != "none"
         self._coverage = CoverageMap(grid)
         self._users = [tuple(u) for u in scene.users_m.tolist()]
         self._need_bit = cfg.mission.data_mbit * 1e6
@@ -163,6 +166,7 @@ class Simulator:
         self.served = np.zeros(k, dtype=bool)
         self._queue = list(self.schedule.tolist())  # unserved GUs in schedule order
         self.averted_total = self.crashes_total = self.clamped_total = 0
+        self.spurious_vetoes_total = 0
         self.path_length_m = 0.0
         self._sensed_at: tuple | None = None
         self._sense_and_cover()
@@ -182,6 +186,11 @@ class Simulator:
     def snapshot(self) -> np.ndarray:
         """(m, n) bool: the cells of the most recent sensing footprint."""
         return self._twin.snapshot
+
+    @property
+    def snapshot_source_m(self) -> np.ndarray:
+        """(m, n) heights the snapshot mode reads on snapshot cells (this slot's echoes)."""
+        return self._twin.snapshot_source_m
 
     @property
     def covered(self) -> np.ndarray:
@@ -251,10 +260,15 @@ class Simulator:
 
     def _fly(self, p: tuple, q: tuple) -> tuple[bool, bool]:
         """Steps 3-5: shield, crash test, move. Returns (averted, crash)."""
-        if self._shield.averted(p, q, self._twin) or (
-            self.fleet_veto is not None and self.fleet_veto(p, q)
-        ):
+        shield = self._shield.averted(p, q, self._twin)
+        if shield or (self.fleet_veto is not None and self.fleet_veto(p, q)):
             self.averted_total += 1
+            if (
+                shield
+                and not self._shield.leaves_area(q)
+                and not self._crash_index.segment_hits(p, q)
+            ):
+                self.spurious_vetoes_total += 1  # cancelled for an obstacle that is not there
             averted, crash = True, False
         elif self._crash_index.segment_hits(p, q):
             self.crashes_total += 1
@@ -274,6 +288,10 @@ class Simulator:
         again, so nothing new is revealed or covered and the snapshot stays as it is.
         """
         x, y, z = self._pos
+        if self._noisy:  # every slot's echo is a new look (skytwin.twin.occupancy)
+            self._twin.uav_m = self._pos
+            r_sen, r_com = z * self._tan_sen, z * self._tan_com
+            return self._twin.sense(x, y, r_sen), self._coverage.cover(x, y, r_com)
         if self._sensed_at == self._pos:
             return 0, 0
         self._sensed_at = self._pos

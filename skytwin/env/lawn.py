@@ -263,6 +263,27 @@ class LawnEnv(gym.Env):
             "crashes": int(sim.crashes_total),
             "path_length_m": float(sim.path_length_m),
             "completed": completed,
+        } | self._sensing_metrics()
+
+    def _sensing_metrics(self) -> dict[str, Any]:
+        """Noisy sensing's numbers (``sensing.model = "isac"``; none otherwise).
+
+        Vetoes for obstacles that are not there, and the occupancy map's precision and
+        recall (``skytwin.twin.occupancy.map_quality``).
+        """
+        sim = self.sim
+        if self.cfg.sensing.model == "none":
+            return {}
+        from skytwin.twin.occupancy import map_quality
+
+        twin = sim.twin
+        precision, recall = (
+            map_quality(twin, sim.true_height_m) if hasattr(twin, "looks") else (1, 1)
+        )
+        return {
+            "spurious_vetoes": int(sim.spurious_vetoes_total),
+            "map_precision": precision,
+            "map_recall": recall,
         }
 
     def render(self) -> np.ndarray | None:

@@ -103,12 +103,20 @@ class SafeSubstitution(gym.Wrapper):
                 return cand
         return cands[-1]
 
+    def _count_spurious(self, p: tuple, action: np.ndarray) -> None:
+        """A substitution for an obstacle the true city does not hold is a spurious veto."""
+        sim = self.env.unwrapped.sim
+        if not self._shield.hits_known(p, self.end_point(p, action), sim.truth_view):
+            sim.spurious_vetoes_total += 1
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Step the env with the safe substitute of ``action``."""
         p = tuple(float(v) for v in self.env.unwrapped.sim.position_m)
         safe = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
         reason = self.unsafe_reason(p, safe)  # the move is checked once when it is safe
         if reason is not None:
+            if reason == "obstacle":
+                self._count_spurious(p, safe)
             safe = self.safe_action(action)
             self.counts["substitutions"] += 1
             self.counts[f"substitutions_{reason}"] += 1

@@ -29,8 +29,11 @@ FIGURES: dict[str, str] = {
     "users": "skytwin.experiments.fig_users",
     "obstacles": "skytwin.experiments.fig_obstacles",
     "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
+    "noisy_twin": "skytwin.experiments.fig_noisy_twin",  # beyond the paper: noisy echoes
 }
-FLIES_MISSIONS = ("state", "trajectory", "datasize", "users", "obstacles", "fleet")
+FLIES_MISSIONS = (
+    "state", "trajectory", "datasize", "users", "obstacles", "fleet", "noisy_twin",
+)  # fmt: skip
 """Figures that fly policies (and so need the trained models)."""
 
 

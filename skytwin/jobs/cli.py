@@ -798,7 +798,7 @@ def _budget(
 
 _FIGURE_HELP = (
     "sa_convergence, state, trajectory, convergence, served_collisions, datasize, users, "
-    "obstacles, fleet, room, card (a fig_ prefix is fine)"
+    "obstacles, fleet, room, card, noisy_twin (a fig_ prefix is fine)"
 )
 
 

@@ -135,8 +135,9 @@ class Shield:
         c = self.clearance_m
         g = self.grid
         floor_m = min(p[2], q[2]) - c  # a box lower than this cannot come within c
+        heights_m = twin.snapshot_source_m if self.mode == "snapshot" else twin.known_height_m
         i0, i1, j0, j1, tallest = _window_max_height(
-            twin.known_height_m, twin.known, twin.snapshot, self._mode_code,
+            heights_m, twin.known, twin.snapshot, self._mode_code,
             self._unknown_height_m, g.cell_x_m, g.cell_y_m,
             min(p[0], q[0]) - c, max(p[0], q[0]) + c, min(p[1], q[1]) - c, max(p[1], q[1]) + c,
         )  # fmt: skip
@@ -163,7 +164,7 @@ class Shield:
         if self.mode == "twin":
             return known_h
         if self.mode == "snapshot":
-            return np.where(twin.snapshot[window], known_h, 0.0)
+            return np.where(twin.snapshot[window], twin.snapshot_source_m[window], 0.0)
         return np.where(twin.known[window], known_h, self._unknown_height_m)
 
 

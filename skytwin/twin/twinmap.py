@@ -73,6 +73,24 @@ class TwinMap:
         """(m, n) known heights on snapshot cells only, 0 elsewhere."""
         return np.where(self.snapshot, self.known_height_m, 0.0)
 
+    @property
+    def snapshot_source_m(self) -> np.ndarray:
+        """Heights the ``snapshot`` mode reads on snapshot cells (perfect: the known ones)."""
+        return self.known_height_m
+
+
+class TruthView:
+    """The true city seen through the twin's views: everything known, exactly.
+
+    A shield asked about this view answers for the real buildings with its own geometry,
+    so a move it cancels on the twin but not here was cancelled for an obstacle that is
+    not there (a spurious veto).
+    """
+
+    def __init__(self, true_height_m: np.ndarray) -> None:
+        self.known_height_m = self.snapshot_source_m = true_height_m
+        self.known = self.snapshot = np.ones(true_height_m.shape, dtype=bool)
+
 
 class CoverageMap:
     """Cells ever covered by the communication footprint this episode.
