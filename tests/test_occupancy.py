@@ -177,3 +177,22 @@ def test_the_default_model_is_none_and_changes_nothing():
     from skytwin.twin.occupancy import make_twin
 
     assert type(make_twin(cfg, grid, truth, np.random.default_rng(0))) is TwinMap
+
+
+def test_the_noisy_twin_figure_flies_both_modes_at_every_point(tmp_path):
+    from skytwin.experiments import fig_noisy_twin as fig
+    from skytwin.experiments.common import Budget, read_csv
+    from skytwin.experiments.registry import make_figure
+
+    cfg = Config().override({"mission.n_users": 2, "slot.max_slots": 60})
+    budget = Budget(scenarios=1, methods=("scripted-ego-link",), workers=1)
+    made = make_figure("noisy_twin", cfg, out=tmp_path, budget=budget)
+    rows = read_csv(tmp_path / "fig_noisy_twin.csv")
+    assert made["png"].exists()
+    assert len(rows) == len(fig.DETECTION) * len(fig.FALSE_ALARM) * 2
+    assert {r["mode"] for r in rows} == {"twin", "snapshot"}
+    for r in rows:
+        assert 0.0 <= float(r["crash_free_rate"]) <= 1.0
+        assert 0.0 <= float(r["map_precision_mean"]) <= 1.0
+    slots = read_csv(tmp_path / "fig_noisy_twin_slots.csv")
+    assert [int(r["slot"]) for r in slots] == list(range(len(slots)))  # one city, slot 0..T

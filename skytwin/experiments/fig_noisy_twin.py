@@ -10,10 +10,11 @@ crash-free share, completion, spurious vetoes (moves cancelled for an obstacle t
 not there) and mission time against P_D, a line per P_FA and mode, and the map's
 precision and recall slot by slot for the default profile.
 
-Methods: the pair of :data:`PAIRS` whose policies are shipped (the learned ``ego-link``
-pair first), else the fixed rule in both modes. Budget: at most :data:`MAX_SCENARIOS`
-cities a point. Writes ``fig_noisy_twin.csv`` (one row per point and mode),
-``fig_noisy_twin_slots.csv`` (the map quality per slot) and ``fig_noisy_twin.png``.
+Methods: ``--methods DT,NO_DT``, else the pair of :data:`PAIRS` whose policies are
+shipped (the learned ``ego-link`` pair first), else the fixed rule in both modes.
+Budget: at most :data:`MAX_SCENARIOS` cities a point. Writes ``fig_noisy_twin.csv`` (one
+row per point and mode), ``fig_noisy_twin_slots.csv`` (the map quality per slot) and
+``fig_noisy_twin.png``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ SLOT_CITIES = 5
 
 
 def _pair(budget: Budget) -> tuple[str, str]:
+    """``budget.methods`` (first: DT-assisted, last: without DT), else the first shipped pair."""
+    if budget.methods:
+        return budget.methods[0], budget.methods[-1]
     for dt, no_dt in PAIRS:
         if budget.policy_exists(dt) and budget.policy_exists(no_dt):
             return dt, no_dt
@@ -109,7 +113,7 @@ def _slot_quality(cfg: Config, method, budget: Budget) -> list[dict]:
     env = make_env(method, noisy)
     policy = load_policy(method, noisy, budget.policies.get(method.name))
     out = []
-    for i in range(SLOT_CITIES):
+    for i in range(min(SLOT_CITIES, budget.scenarios)):
         trace: list[tuple[float, float]] = []
 
         def record(e, trace=trace):
