@@ -17,7 +17,9 @@ from skytwin.experiments.runstats import (
 )
 from skytwin.learning.method_run import RunSpec
 from skytwin.learning.seed_runs import (
+    evaluate_runs,
     first_step_at,
+    merge_runs,
     parse_runs,
     run_policies,
     ship_seeds,
@@ -66,6 +68,13 @@ def test_two_seeds_give_the_same_records_locally_and_on_ray(tmp_path, local_ray)
     ).read_bytes()  # the default policy is the lowest seed's, not the best
     record = json.loads((models / "dt-td3-ego-link" / "seed-1.json").read_text())
     assert record["seed_run"]["steps"] == 60 and "wall_time_s" in record["seed_run"]
+    # runs evaluated apart and merged are the runs evaluated together
+    policies = run_policies("dt-td3-ego-link", models)
+    both = evaluate_runs(m, CFG, range(2), policies, workers=1)
+    parts = [evaluate_runs(m, CFG, range(2), {s: policies[s]}, workers=1) for s in (0, 1)]
+    assert merge_runs(*parts) == both
+    with pytest.raises(ValueError, match="differ"):
+        merge_runs(parts[0], evaluate_runs(m, CFG, range(1), {1: policies[1]}, workers=1))
 
 
 def test_first_step_at_reads_the_validation_log(tmp_path):

@@ -483,7 +483,9 @@ def _suite_blocks() -> dict[str, str]:
         blocks["hard-noise"] = "\n".join(hard.noise_lines(hard_dir))
     if (EVALUATION_DIR / "helsinki-heavy").is_dir():
         blocks["hard-helsinki"] = evaluation_table(EVALUATION_DIR / "helsinki-heavy")
-    return blocks
+    from skytwin.experiments import noisy
+
+    return blocks | noisy.blocks()
 
 
 def fill_text(text: str, blocks: dict[str, str]) -> tuple[str, list[str]]:

@@ -163,13 +163,40 @@ def evaluate_runs(
     for seed, path in policies.items():
         result = evaluate(method, cfg, indices, policy_path=path, **kwargs)
         runs[str(seed)] = {k: result[k] for k in ("policy", "aggregate", "scenarios")}
+    return runs_result(method.name, result["config"], runs)
+
+
+def runs_result(method: str, config: dict, runs: dict[str, dict]) -> dict[str, Any]:
+    """An evaluation over runs from its runs: the mean of their aggregates beside them.
+
+    Also how runs evaluated at different times join one file (``merge_runs``): each run
+    flies deterministically, so a run's rows do not depend on the others.
+    """
     keys = [k for k, v in next(iter(runs.values()))["aggregate"].items() if _number(v)]
     mean = {
         k: _mean([r["aggregate"][k] for r in runs.values()])
         for k in keys
         if all(_number(r["aggregate"].get(k)) for r in runs.values())
     }
-    return {"method": method.name, "config": result["config"], "runs": runs, "aggregate": mean}
+    return {"method": method, "config": config, "runs": runs, "aggregate": mean}
+
+
+def merge_runs(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    """Two evaluations over runs of one method on one config as one (``new`` wins a seed).
+
+    Raises:
+        ValueError: other methods, configs or cities.
+    """
+    cities = [
+        [r["scenario"] for r in run["scenarios"]] for e in (old, new) for run in e["runs"].values()
+    ]
+    if (
+        old["method"] != new["method"]
+        or old["config"] != new["config"]
+        or any(c != cities[0] for c in cities)
+    ):
+        raise ValueError("merge_runs: the evaluations differ in method, config or cities")
+    return runs_result(old["method"], old["config"], {**old["runs"], **new["runs"]})
 
 
 def _mean(values: list) -> float | int:

@@ -1,0 +1,87 @@
+"""The noisy-twin tables (issue 23): methods flown with noisy echoes, DT against no DT.
+
+From the committed evaluations ``results/evaluation/noisy/<suite>/<method>.json``
+(``skytwin evaluate --method M --suite S --set sensing.model=isac``; nothing is flown
+here): completion, crash-free share, mission time, spurious vetoes and the twin map's
+precision and recall per method, and for each DT pair the paired differences over the
+cities both flew: completion and crash-free share (a percentile bootstrap over cities,
+scipy) and mission time over the cities both completed (:func:`report.paired`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import bootstrap
+
+from skytwin.experiments.report import EVALUATION_DIR, paired
+
+NOISY_DIR = EVALUATION_DIR / "noisy"
+DT_PAIRS = (("dt-td3-ego-link", "td3-ego-link"),)
+
+
+def _rows(folder: Path) -> dict[str, list[dict]]:
+    return {
+        p.stem: json.loads(p.read_text())["scenarios"] for p in sorted(folder.glob("*.json"))
+    }
+
+
+def _mean(rows: list[dict], key: str) -> str:
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return f"{np.mean(values):.3f}" if values else "-"
+
+
+def table_lines(folder: Path) -> list[str]:
+    """One row per method: completion, crash-free, time, spurious vetoes, map quality."""
+    out = ["| method | cities | completed | crash-free | time [s] (completed) | spurious vetoes "
+           "| map precision | map recall |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for m, rows in _rows(folder).items():
+        done = [r["mission_time_s"] for r in rows if r["completed"]]
+        crash_free = np.mean([r["crashes"] == 0 for r in rows])
+        t = f"{np.mean(done):.1f}" if done else "-"
+        spurious = np.mean([r.get("spurious_vetoes", 0) for r in rows])
+        out.append(
+            f"| `{m}` | {len(rows)} | {len(done) / len(rows):.0%} | {crash_free:.0%} | {t} | "
+            f"{spurious:.1f} | {_mean(rows, 'map_precision')} | {_mean(rows, 'map_recall')} |"
+        )
+    return out
+
+
+def share_difference(a: list[bool], b: list[bool], seed: int = 0) -> tuple[float, float, float]:
+    """Mean of a - b over paired cities and its 95 % percentile bootstrap interval."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    if np.all(d == d[0]):
+        return float(d[0]), float(d[0]), float(d[0])
+    res = bootstrap((d,), np.mean, method="percentile", random_state=seed, n_resamples=10_000)
+    return float(d.mean()), float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def pair_lines(folder: Path) -> list[str]:
+    """DT minus no DT, paired city by city: completion, crash-free share, time."""
+    out = ["| DT vs no DT | cities | completion diff (95% CI) | crash-free diff (95% CI) "
+           "| time diff [s] (95% CI; both completed) |", "|---|---|---|---|---|"]  # fmt: skip
+    rows = _rows(folder)
+    for a, b in DT_PAIRS:
+        if a not in rows or b not in rows:
+            continue
+        ra, rb = rows[a], rows[b]
+        comp = share_difference([r["completed"] for r in ra], [r["completed"] for r in rb])
+        safe = share_difference([r["crashes"] == 0 for r in ra], [r["crashes"] == 0 for r in rb])
+        p = paired(ra, rb)
+        t = f"{p['diff_s_mean']:+.1f} ± {p['diff_s_ci95']:.1f} ({p['both']})"
+        out.append(
+            f"| `{a}` vs `{b}` | {len(ra)} | {comp[0]:+.0%} ({comp[1]:+.0%} .. {comp[2]:+.0%}) | "
+            f"{safe[0]:+.0%} ({safe[1]:+.0%} .. {safe[2]:+.0%}) | {t} |"
+        )
+    return out
+
+
+def blocks() -> dict[str, str]:
+    """README / docs blocks ``noisy-<suite>`` and ``noisy-pairs-<suite>``, where evaluated."""
+    out = {}
+    for folder in sorted(p for p in NOISY_DIR.glob("*") if p.is_dir()):
+        out[f"noisy-{folder.name}"] = "\n".join(table_lines(folder))
+        out[f"noisy-pairs-{folder.name}"] = "\n".join(pair_lines(folder))
+    return out
