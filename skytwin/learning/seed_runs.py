@@ -184,19 +184,19 @@ def runs_result(method: str, config: dict, runs: dict[str, dict]) -> dict[str, A
 def merge_runs(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """Two evaluations over runs of one method on one config as one (``new`` wins a seed).
 
+    The configs are compared as configs (a section a file predates holds its defaults).
+
     Raises:
         ValueError: other methods, configs or cities.
     """
-    cities = [
-        [r["scenario"] for r in run["scenarios"]] for e in (old, new) for run in e["runs"].values()
-    ]
-    if (
-        old["method"] != new["method"]
-        or old["config"] != new["config"]
-        or any(c != cities[0] for c in cities)
-    ):
+    from skytwin.config import from_dict
+
+    runs = [run for e in (old, new) for run in e["runs"].values()]
+    cities = [[r["scenario"] for r in run["scenarios"]] for run in runs]
+    same = old["method"] == new["method"] and from_dict(old["config"]) == from_dict(new["config"])
+    if not same or any(c != cities[0] for c in cities):
         raise ValueError("merge_runs: the evaluations differ in method, config or cities")
-    return runs_result(old["method"], old["config"], {**old["runs"], **new["runs"]})
+    return runs_result(new["method"], new["config"], {**old["runs"], **new["runs"]})
 
 
 def _mean(values: list) -> float | int:
