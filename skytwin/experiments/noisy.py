@@ -23,9 +23,7 @@ DT_PAIRS = (("dt-td3-ego-link", "td3-ego-link"),)
 
 
 def _rows(folder: Path) -> dict[str, list[dict]]:
-    return {
-        p.stem: json.loads(p.read_text())["scenarios"] for p in sorted(folder.glob("*.json"))
-    }
+    return {p.stem: json.loads(p.read_text())["scenarios"] for p in sorted(folder.glob("*.json"))}
 
 
 def _mean(rows: list[dict], key: str) -> str:
