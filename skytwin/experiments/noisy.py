@@ -26,9 +26,10 @@ def _rows(folder: Path) -> dict[str, list[dict]]:
     return {p.stem: json.loads(p.read_text())["scenarios"] for p in sorted(folder.glob("*.json"))}
 
 
-def _mean(rows: list[dict], key: str) -> str:
+def _mean(rows: list[dict], key: str, digits: int = 3) -> str:
+    """The mean of ``key`` over the rows that have it ("-": none has; fleets record none)."""
     values = [r[key] for r in rows if r.get(key) is not None]
-    return f"{np.mean(values):.3f}" if values else "-"
+    return f"{np.mean(values):.{digits}f}" if values else "-"
 
 
 def table_lines(folder: Path) -> list[str]:
@@ -39,10 +40,10 @@ def table_lines(folder: Path) -> list[str]:
         done = [r["mission_time_s"] for r in rows if r["completed"]]
         crash_free = np.mean([r["crashes"] == 0 for r in rows])
         t = f"{np.mean(done):.1f}" if done else "-"
-        spurious = np.mean([r.get("spurious_vetoes", 0) for r in rows])
         out.append(
             f"| `{m}` | {len(rows)} | {len(done) / len(rows):.0%} | {crash_free:.0%} | {t} | "
-            f"{spurious:.1f} | {_mean(rows, 'map_precision')} | {_mean(rows, 'map_recall')} |"
+            f"{_mean(rows, 'spurious_vetoes', 1)} | {_mean(rows, 'map_precision')} | "
+            f"{_mean(rows, 'map_recall')} |"
         )
     return out
 
@@ -77,9 +78,12 @@ def pair_lines(folder: Path) -> list[str]:
 
 
 def blocks() -> dict[str, str]:
-    """README / docs blocks ``noisy-<suite>`` and ``noisy-pairs-<suite>``, where evaluated."""
+    """README / docs blocks ``noisy-<folder>`` and, where a DT pair was flown,
+    ``noisy-pairs-<folder>`` (a folder per suite, ``fleet`` for the fleet runs)."""
     out = {}
     for folder in sorted(p for p in NOISY_DIR.glob("*") if p.is_dir()):
         out[f"noisy-{folder.name}"] = "\n".join(table_lines(folder))
-        out[f"noisy-pairs-{folder.name}"] = "\n".join(pair_lines(folder))
+        pairs = pair_lines(folder)
+        if len(pairs) > 2:
+            out[f"noisy-pairs-{folder.name}"] = "\n".join(pairs)
     return out
