@@ -249,7 +249,7 @@ METHODS: dict[str, Method] = {
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
 DEFAULT_MISSION_METHOD = "dt-td3-ego-mix"
 """What ``skytwin mission`` flies by default: the best shipped DT-assisted method on the
-held-out cities (the paper's own ``dt-td3`` completes none; see the README)."""
+held-out cities (the paper's own ``dt-td3`` completes none; see docs/results.md)."""
 
 SCRIPTED = tuple(name for name, m in METHODS.items() if m.kind == "scripted")
 

@@ -22,13 +22,13 @@ Presets (:data:`PRESETS`, validated by :func:`make_networks`):
   CPU; the agent stores the pooled 2 x 20 x 20 maps in its replay buffer (the stem has
   no parameters, so this is the same maths at 1/25 of the memory, the int8 rounding
   of the buffer now coming after the pooling). Measured costs are
-  in ``benchmarks/td3_update.py`` and the README.
+  in ``benchmarks/td3_update.py`` and docs/results.md.
 - ``compact-loc``: ``compact`` plus 4 spatial soft-argmax keypoints
   (:class:`SpatialSoftArgmax`) read off the maps pooled to 10 x 10 (100 m cells; the
   softmax weighting locates finer than a cell) and appended to the features,
   so the networks can read where the UAV and the target GU are (the ``*-map-safe``
   methods; measured: without them the map-safe critic could not tell a heading at
-  the target from one away from it, see the README).
+  the target from one away from it, see docs/results.md).
 - ``compact-v1``: the earlier ``compact`` (the paper's topology narrow: branches 4->8,
   fusion 16->32 with 3x3 stride-2 convs, CBAM with reduction 4, global average
   pooling, FC 32->128->64, heads ->32->16->1, the same 5x5 stem); kept so that the

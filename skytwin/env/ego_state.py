@@ -3,7 +3,7 @@
 The paper's state is two 100 x 100 maps (S1: APF + communication disk, S2: known
 buildings + sensing disk) read by a convolutional actor and critic. In our 90-minute
 trainings on this project's shared 2-core CPU one TD3 update of the ``compact`` conv
-preset took about 1 s of wall time (4 500 updates in 91 minutes; see the README), so
+preset took about 1 s of wall time (4 500 updates in 91 minutes; see docs/results.md), so
 a 2-hour training gets only a few thousand updates. The ``*-ego`` methods keep the
 paper's world, shield, schedule and reward and hand the agent the same information as
 a short vector, read by the ``mlp`` preset:

@@ -15,7 +15,7 @@ The ``narrow`` frame (+-15 degrees) bounds the detour of a saturated heading at
 1 / cos(15 deg) - 1 = 3.5 % of the distance flown, where the cone's is 41 %.
 
 Measured: in the ``target`` frame the map-state actor's a_3 drifted to -0.9 (flying
-away from the target) within 40 episodes, twice (see the README).
+away from the target) within 40 episodes, twice (see docs/results.md).
 """
 
 from __future__ import annotations

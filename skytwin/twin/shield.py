@@ -15,7 +15,7 @@ revealed only after the UAV got there (cells are whole 10 m squares, so a cell c
 reach up to 10 m closer than its building). Step 3 of docs/design.md section 2 read
 literally then vetoes every move from there, and the UAV hovers for the rest of the
 episode (we saw it in evaluations). Our rule for that case (documented in the note
-and in DESIGN-deviations of the README): the clearance for this move shrinks to the
+and in docs/concepts.md, "The twin and the shields"): the clearance for this move shrinks to the
 UAV's current (L-infinity) distance to the nearest known box, less ``ESCAPE_TOL_M``,
 so moves that do not come closer are allowed and moves that come closer are vetoed;
 from inside a known cell, a move is allowed when it ends outside every known cell.
