@@ -20,6 +20,7 @@ TINY = {
     "pendulum.py": ["--steps", "300", "--seeds", "0", "--jobs", "1"],
     "planners.py": ["--n", "1", "--procs", "1"],
     "scheduling.py": ["--instances", "1", "--sizes", "5"],
+    "soft_update.py": ["--presets", "mlp", "--repeats", "2"],
     "td3_update.py": [
         "--presets",
         "mlp",

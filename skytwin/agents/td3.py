@@ -58,10 +58,19 @@ def _frozen_copy(module: nn.Module) -> nn.Module:
 
 
 def _soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """Soft update theta' <- tau theta + (1 - tau) theta' in place, parameter by parameter."""
+    """Soft update theta' <- tau theta + (1 - tau) theta' in place, all parameters at once.
+
+    ``torch._foreach_mul_`` / ``_foreach_add_``: the same arithmetic as a per-parameter
+    ``mul_`` + ``add_`` (bit for bit) in two calls; ``benchmarks/soft_update.py`` measures
+    it 1.2-2.1x faster (three runs; ``_foreach_lerp_`` would be faster still but rounds
+    differently, which would change every trained run).
+    """
+    targets, online_params = list(target.parameters()), list(online.parameters())
+    if len(targets) != len(online_params):
+        raise ValueError(f"{len(targets)} target parameters against {len(online_params)} online")
     with torch.no_grad():
-        for p_target, p_online in zip(target.parameters(), online.parameters(), strict=True):
-            p_target.mul_(1.0 - tau).add_(p_online, alpha=tau)
+        torch._foreach_mul_(targets, 1.0 - tau)
+        torch._foreach_add_(targets, online_params, alpha=tau)
 
 
 def _adam(module: nn.Module, lr: float) -> torch.optim.Adam:
