@@ -263,8 +263,9 @@ class Simulator:
         shield = self._shield.averted(p, q, self._twin)
         if shield or (self.fleet_veto is not None and self.fleet_veto(p, q)):
             self.averted_total += 1
-            if (
+            if (  # counted (and reported) for noisy sensing only
                 shield
+                and self._noisy
                 and not self._shield.leaves_area(q)
                 and not self._crash_index.segment_hits(p, q)
             ):

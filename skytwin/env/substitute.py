@@ -115,8 +115,8 @@ class SafeSubstitution(gym.Wrapper):
         safe = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
         reason = self.unsafe_reason(p, safe)  # the move is checked once when it is safe
         if reason is not None:
-            if reason == "obstacle":
-                self._count_spurious(p, safe)
+            if reason == "obstacle" and self._cfg.sensing.model != "none":
+                self._count_spurious(p, safe)  # reported only for noisy sensing
             safe = self.safe_action(action)
             self.counts["substitutions"] += 1
             self.counts[f"substitutions_{reason}"] += 1

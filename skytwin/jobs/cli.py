@@ -171,6 +171,12 @@ def _method_or_fail(name: str, policy: str | None = None):
     return m
 
 
+def _method_to_fly(name: str, policy: str | None, shield: str | None):
+    """``evaluate`` and ``mission``: the method (exit 2 if bad) in its shield, one thread."""
+    _one_torch_thread()
+    return _with_shield(_method_or_fail(name, policy), shield)
+
+
 def _mission_seed(seed: int) -> int:
     """A mission city index inside its split (another index would fly another split's city)."""
     from skytwin.seeds import SPLIT_SIZE
@@ -331,8 +337,7 @@ def evaluate(
 
     from skytwin.outputs import OutputPathError, write_text
 
-    _one_torch_thread()
-    m = _with_shield(_method_or_fail(method, policy), shield)
+    m = _method_to_fly(method, policy, shield)
     base = with_uavs(config_from(config, sets, suite), uavs)
     shipped_scene = suite_scene(suite)
     if not scenes and shipped_scene:  # a suite on a real city: GU draws over it
@@ -462,8 +467,7 @@ def mission(
     from skytwin.outputs import OutputPathError
     from skytwin.world.city import SceneGenerationError
 
-    _one_torch_thread()
-    m = _with_shield(_method_or_fail(method, policy), shield)
+    m = _method_to_fly(method, policy, shield)
     _mission_seed(seed)
     cfg = with_uavs(config_from(config, sets, suite), uavs)
     scene_file = _scene_file(scene or suite_scene(suite), cfg)
