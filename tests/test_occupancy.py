@@ -95,6 +95,51 @@ def test_log_odds_update_against_the_closed_form():
     assert np.allclose(p, bayes)
 
 
+def _brute_force_occupied(occ, threshold):
+    """Neighbour support cell by cell, with explicit loops over the 8 neighbours."""
+    m, n = occ.log_odds.shape
+    out = np.zeros((m, n), dtype=bool)
+    for i in range(m):
+        for j in range(n):
+            if occ.log_odds[i, j] <= threshold:
+                continue
+            supported = any(
+                occ.log_odds[a, b] > threshold and occ.hits[a, b] >= 2
+                for a in range(max(i - 1, 0), min(i + 2, m))
+                for b in range(max(j - 1, 0), min(j + 2, n))
+                if (a, b) != (i, j)
+            )
+            out[i, j] = occ.looks[i, j] < 2 or occ.hits[i, j] >= 3 or supported
+    return out
+
+
+@pytest.mark.parametrize("support", [True, False])
+def test_neighbour_support_against_brute_force(support):
+    overrides = {"sensing.model": "isac", "sensing.neighbour_support": support}
+    _, _, truth, _, occ = _pair(overrides, seed=4)
+    rng = np.random.default_rng(7)
+    shape = (14, 11)
+    occ.log_odds = rng.choice([-2.6, 0.84, 3.4, 4.3, 6.9], size=shape)
+    occ.hits = rng.integers(0, 4, size=shape)
+    occ.looks = occ.hits + rng.integers(0, 3, size=shape)
+    expected = _brute_force_occupied(occ, 0.0) if support else occ.log_odds > 0.0
+    assert np.array_equal(occ.occupied(), expected)
+    assert 0 < np.count_nonzero(expected) < np.count_nonzero(occ.log_odds > 0.0) or not support
+
+
+def test_neighbour_support_drops_a_lone_false_alarm_and_keeps_a_building_edge():
+    _, _, _, _, occ = _pair({"sensing.model": "isac"}, seed=5)
+    occ.log_odds = np.zeros((8, 8))
+    occ.hits = np.zeros((8, 8), dtype=int)
+    occ.looks = np.full((8, 8), 2)
+    occ.log_odds[1, 1], occ.hits[1, 1] = 0.84, 1  # two looks, one detection, alone
+    occ.log_odds[5, 5], occ.hits[5, 5] = 0.84, 1  # the same, beside a confirmed cell
+    occ.log_odds[5, 6], occ.hits[5, 6], occ.looks[5, 6] = 6.9, 3, 3  # held alone
+    occ.log_odds[2, 6], occ.hits[2, 6], occ.looks[2, 6] = 3.4, 1, 1  # one look: kept
+    held = occ.occupied()
+    assert not held[1, 1] and held[5, 5] and held[5, 6] and held[2, 6]
+
+
 def test_clamping_keeps_the_log_odds_inside_its_bounds():
     overrides = {"sensing.model": "isac", "sensing.clamp_max_probability": 0.98}
     _, _, _, _, occ = _pair(overrides, seed=2)

@@ -20,7 +20,21 @@ P_FA))`` (the Bayes update of independent looks with these rates), clamped to
 of the cell's centre inside it (:func:`stay_probability`), so a displaced detection
 counts as the miss it is for its own cell. A cell is *occupied* above ``occupied_probability``,
 *free* below ``free_probability``, *uncertain* in between; its height is the mean of the
-heights detected in it. It offers the views the shield, the state and the planners read
+heights detected in it.
+
+Neighbour support (``neighbour_support``, on by default). Two looks with one detection
+are the same evidence for a building cell with one missed detection as for a free cell
+with one false alarm (likelihood ratio 2.3 at the defaults), and such cells are a third
+of the cells looked at twice, at the footprint's edge: a per-cell rule cannot hold both
+recall and precision there. Buildings span several cells (footprints of 40 m and more
+on 10 m cells) while false alarms fall on single cells, so a cell above the threshold is
+held occupied only when it has ``ALONE_HITS`` detections itself or an 8-neighbour above
+the threshold with ``SUPPORT_HITS``; otherwise it is uncertain (the ``strict`` shield
+avoids it, the ``twin`` shield does not). A cell looked at once keeps its one detection
+(the first echo of a building has no confirmed neighbour yet, and the shield must not
+fly into it). The rule is off when ``P_FA = 0``: then every detection is certain.
+
+It offers the views the shield, the state and the planners read
 from :class:`skytwin.twin.twinmap.TwinMap`:
 
 - ``known``: decided cells (occupied or free), so the ``strict`` shield treats unknown
@@ -38,10 +52,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.ndimage import binary_dilation
 
 from skytwin.config import Config, SensingConfig
 from skytwin.twin.sensing import Grid
 from skytwin.twin.twinmap import TwinMap
+
+ALONE_HITS = 3
+"""Detections that hold a cell occupied without a neighbour's support."""
+SUPPORT_HITS = 2
+"""Detections an occupied neighbour needs to support a cell."""
+_NEIGHBOURS = np.ones((3, 3), dtype=bool)
+_NEIGHBOURS[1, 1] = False
 
 
 def logit(p: float) -> float:
@@ -150,6 +172,7 @@ class OccupancyTwin(TwinMap):
         )
         self._occupied = logit(sensing.occupied_probability)
         self._free = logit(sensing.free_probability)
+        self._support = sensing.neighbour_support and sensing.false_alarm_probability > 0
         self.uav_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
@@ -162,8 +185,12 @@ class OccupancyTwin(TwinMap):
         return np.where(self.snapshot, self.detected_height_m, 0.0)
 
     def occupied(self) -> np.ndarray:
-        """(m, n) bool: cells above the occupied threshold."""
-        return self.log_odds > self._occupied
+        """(m, n) bool: cells above the occupied threshold (with neighbour support)."""
+        above = self.log_odds > self._occupied
+        if not self._support:
+            return above
+        supporting = binary_dilation(above & (self.hits >= SUPPORT_HITS), _NEIGHBOURS)
+        return above & ((self.looks < 2) | (self.hits >= ALONE_HITS) | supporting)
 
     def reveal(self, window, mask: np.ndarray) -> int:
         """Look once at the footprint ``mask`` on ``window`` from ``self.uav_m``; fuse it.
@@ -208,8 +235,10 @@ class OccupancyTwin(TwinMap):
         self.looks[looked] += 1
         self.snapshot |= looked
         before = int(np.count_nonzero(self.known))
+        if self._support:  # a look can change its cells' neighbours: the whole map
+            looked = np.ones_like(looked)
         lo = self.log_odds[looked]
-        occupied = lo > self._occupied
+        occupied = self.occupied()[looked]
         self.known[looked] = occupied | (lo < self._free)
         self.known_height_m[looked] = np.where(occupied, self.height_estimate_m[looked], 0.0)
         return max(0, int(np.count_nonzero(self.known)) - before)
