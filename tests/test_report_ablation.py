@@ -67,3 +67,32 @@ def test_fill_markdown_replaces_only_the_marked_blocks(tmp_path):
     assert page.read_text() == (
         "a\n<!-- t -->\nnew | $1 \\1\n<!-- /t -->\nb $1 \\1\n<!-- u -->x<!-- /u -->\n"
     )
+
+
+def test_hard_tables_pair_dt_and_algorithm_siblings_of_the_registry():
+    from skytwin.experiments.hard import ALGO_PAIRS, DT_PAIRS
+    from skytwin.methods import METHODS
+
+    for a, b in DT_PAIRS:
+        assert METHODS[a].shield == "twin" and METHODS[b].shield == "snapshot"
+        assert METHODS[a].algo == METHODS[b].algo and METHODS[a].state == "ego-link"
+    for a, b in ALGO_PAIRS:
+        assert (METHODS[a].algo, METHODS[b].algo) == ("td3", "ddpg")
+        assert METHODS[a].shield == METHODS[b].shield and METHODS[b].state == "ego-link"
+    assert ("dt-td3-ego-link", "td3-ego-link") in DT_PAIRS
+
+
+def test_noisy_pairs_join_each_run_with_its_own_sibling(tmp_path):
+    from skytwin.experiments.noisy import pair_lines
+
+    for name, times in (
+        ("dt-td3-ego-link-seed0", [50.0, 52.0, None]),
+        ("td3-ego-link-seed0", [51.0, 55.0, 60.0]),
+        ("dt-td3-ego-link-seed1", [50.0, 50.0, 50.0]),  # no sibling run: no row
+        ("dt-td3-ego-link-x", [50.0, 50.0, 50.0]),
+    ):
+        rows = [{**r, "crashes": 0} for r in _rows(times)]
+        (tmp_path / f"{name}.json").write_text(json.dumps({"scenarios": rows}))
+    lines = pair_lines(tmp_path)
+    assert len(lines) == 3 and "`dt-td3-ego-link-seed0` vs `td3-ego-link-seed0`" in lines[2]
+    assert "-33%" in lines[2] and "(2)" in lines[2]  # completion 2/3 vs 3/3; 2 both done

@@ -9,7 +9,8 @@ committed evaluations (``results/evaluation/<suite>/``; nothing is flown):
   against its scripted yardstick and against the best classical planner, and each
   DT-assisted method against its no-DT sibling;
 - over training runs (``seeds/<method>.json``): the IQM of the normalised score with its
-  bootstrap interval over runs and the probability of improvement for the DT pair.
+  bootstrap interval over runs and the probability of improvement for the DT pairs and
+  the TD3 / DDPG pairs.
 """
 
 from __future__ import annotations
@@ -25,7 +26,19 @@ from skytwin.experiments.report import evaluation_table, paired
 
 YARDSTICK = "scripted-ego-link"
 PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
-DT_PAIRS = (("dt-td3-ego-link", "td3-ego-link"),)
+
+
+def _link_pairs(axis: str, better: str, worse: str) -> tuple[tuple[str, str], ...]:
+    """The registry's pairs on ``axis`` among the hard-suite (``ego-link``) methods."""
+    from skytwin.methods import METHODS, paired
+
+    return tuple((a, b) for a, b in paired(axis, better, worse) if METHODS[a].state == "ego-link")
+
+
+DT_PAIRS = _link_pairs("shield", "twin", "snapshot")
+"""(DT-assisted, without DT) hard-suite methods: the twin's worth."""
+ALGO_PAIRS = _link_pairs("algo", "td3", "ddpg")
+"""(TD3, DDPG) hard-suite methods: the algorithm's worth."""
 
 
 def _rows(folder: Path, method: str) -> list[dict] | None:
@@ -50,7 +63,7 @@ def paired_lines(folder: Path) -> list[str]:
            "|---|---|---|---|---|"]  # fmt: skip
     best = _best_planner(folder)
     pairs = [(a, YARDSTICK) for a, _ in DT_PAIRS] + [(a, best) for a, _ in DT_PAIRS if best]
-    pairs += list(DT_PAIRS)
+    pairs += list(DT_PAIRS) + list(ALGO_PAIRS)
     for a, b in pairs:
         ra, rb = _rows(folder, a), _rows(folder, b)
         if ra is None or rb is None:
@@ -62,7 +75,7 @@ def paired_lines(folder: Path) -> list[str]:
 
 
 def run_lines(folder: Path) -> list[str]:
-    """Markdown rows over training runs: IQM score [interval], P(DT > no DT)."""
+    """Markdown rows over training runs: IQM score [interval], P(DT > no DT), P(TD3 > DDPG)."""
     from skytwin.experiments.fig_card import ORACLE
     from skytwin.experiments.runstats import city_scores, improvement_probability, iqm_interval
 
@@ -86,7 +99,7 @@ def run_lines(folder: Path) -> list[str]:
         s = iqm_interval(matrix(m), rng)
         interval = "-" if s["runs"] < 2 else f"{s['low']:.3f} .. {s['high']:.3f}"
         out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} |")
-    for a, b in DT_PAIRS:
+    for a, b in DT_PAIRS + ALGO_PAIRS:
         if a in runs and b in runs:
             ma, mb = matrix(a), matrix(b)
             p = improvement_probability(ma, mb, rng)

@@ -57,14 +57,24 @@ def share_difference(a: list[bool], b: list[bool], seed: int = 0) -> tuple[float
     return float(d.mean()), float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+def _pairs_in(rows: dict[str, list[dict]]) -> list[tuple[str, str]]:
+    """The DT pairs among a folder's files: ``a`` with ``b`` and ``a<tag>`` with ``b<tag>``
+    (``-seed1``: the runs of a training over seeds, each its own file)."""
+    found = []
+    for a, b in DT_PAIRS:
+        for name in rows:
+            tag = name[len(a) :] if name.startswith(a) else None
+            if tag is not None and (tag == "" or tag.startswith("-")) and b + tag in rows:
+                found.append((name, b + tag))
+    return found
+
+
 def pair_lines(folder: Path) -> list[str]:
     """DT minus no DT, paired city by city: completion, crash-free share, time."""
     out = ["| DT vs no DT | cities | completion diff (95% CI) | crash-free diff (95% CI) "
            "| time diff [s] (95% CI; both completed) |", "|---|---|---|---|---|"]  # fmt: skip
     rows = _rows(folder)
-    for a, b in DT_PAIRS:
-        if a not in rows or b not in rows:
-            continue
+    for a, b in _pairs_in(rows):
         ra, rb = rows[a], rows[b]
         comp = share_difference([r["completed"] for r in ra], [r["completed"] for r in rb])
         safe = share_difference([r["crashes"] == 0 for r in ra], [r["crashes"] == 0 for r in rb])
