@@ -90,19 +90,21 @@ def run_lines(folder: Path) -> list[str]:
             for run in runs[method]
         ])  # fmt: skip
 
-    rng = np.random.default_rng(0)
+    def rng() -> np.random.Generator:  # one stream per row: a row does not move with others
+        return np.random.default_rng(0)
+
     out = ["| method | runs | IQM score (oracle time / time, 0 failed) | 95% interval over runs |",
            "|---|---|---|---|"]  # fmt: skip
-    for m in sorted(runs, key=lambda m: -iqm_interval(matrix(m), rng)["iqm"]):
+    for m in sorted(runs, key=lambda m: -iqm_interval(matrix(m), rng())["iqm"]):
         if m == ORACLE:
             continue
-        s = iqm_interval(matrix(m), rng)
+        s = iqm_interval(matrix(m), rng())
         interval = "-" if s["runs"] < 2 else f"{s['low']:.3f} .. {s['high']:.3f}"
         out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} |")
     for a, b in DT_PAIRS + ALGO_PAIRS:
         if a in runs and b in runs:
             ma, mb = matrix(a), matrix(b)
-            p = improvement_probability(ma, mb, rng)
+            p = improvement_probability(ma, mb, rng())
             interval = f"{p['low']:.3f} .. {p['high']:.3f}" if min(len(ma), len(mb)) > 1 else "-"
             out.append(f"| P(`{a}` > `{b}`) | {len(ma)} / {len(mb)} | {p['p']:.3f} | {interval} |")
     return out
