@@ -152,3 +152,20 @@ def test_a_ray_worker_killed_mid_sweep_is_retried_with_the_same_result(tmp_path,
     tasks = [(n, str(tmp_path)) for n in range(2)]
     assert run_tasks(_dies_once, tasks, backend="ray", workers=2) == [0, 1]
     assert len(list(tmp_path.glob("*.started"))) == 2  # every task's first worker died
+
+
+def test_the_summary_over_runs_prints_when_a_run_completed_none(capsys):
+    from skytwin.jobs.cli import _print_eval
+    from skytwin.learning.seed_runs import runs_result
+
+    agg = {"missions": 2, "completion_rate": 0.5, "crash_free_rate": 1.0, "served_mean": 5.0,
+           "averted_mean": 0.0, "crashes_total": 0, "path_length_m_mean": 900.0}  # fmt: skip
+    runs = {
+        "0": {"aggregate": agg | {"mission_time_s_mean": 60.0}},
+        "1": {"aggregate": agg | {"completion_rate": 0.0, "mission_time_s_mean": None}},
+    }
+    result = runs_result("dt-td3-ego-link", {}, runs)
+    assert "mission_time_s_mean" not in result["aggregate"]  # no mean over a run without one
+    _print_eval(result)
+    out = capsys.readouterr().out
+    assert "completion 25%" in out and "mission time -" in out

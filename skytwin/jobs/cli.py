@@ -284,9 +284,8 @@ def _train_seeds(m, spec, seeds: str, out: str, cfg, resume: bool, where: tuple)
 
 def _print_eval(result: dict) -> None:
     agg = result["aggregate"]
-    time_text = (
-        f"{agg['mission_time_s_mean']:.1f} s" if agg["mission_time_s_mean"] is not None else "-"
-    )
+    time_s = agg.get("mission_time_s_mean")  # over runs: absent when a run completed none
+    time_text = f"{time_s:.1f} s" if time_s is not None else "-"
     typer.echo(
         f"{result['method']}: {agg['missions']} missions, completion {agg['completion_rate']:.0%}, "
         f"crash-free {agg['crash_free_rate']:.0%}, mission time {time_text}, "
