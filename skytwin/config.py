@@ -413,9 +413,10 @@ class SensingConfig(_Validated):
     clamp_max_probability: float = _rng(0.999, 0.5, 1.0)
     """The log-odds never rise above this probability."""
     neighbour_support: bool = True
-    """Hold a cell occupied only with its own 3 detections or an occupied 8-neighbour
-    with 2 (buildings span several cells, false alarms are single cells); off without
-    false alarms (``false_alarm_probability = 0``: every detection is certain)."""
+    """Hold a cell looked at twice or more occupied only with its own 3 detections or an
+    occupied 8-neighbour with 2 (buildings span several cells, false alarms are single
+    cells; a cell looked at once keeps its detection); off without false alarms
+    (``false_alarm_probability = 0``: every detection is certain)."""
 
     def _check(self) -> None:
         if self.model not in SENSING_MODELS:
