@@ -23,6 +23,8 @@ import numpy as np
 
 from skytwin.experiments.fig_card import evaluation_folder, load_runs
 from skytwin.experiments.report import evaluation_table, paired
+from skytwin.methods import METHODS
+from skytwin.methods import paired as method_pairs
 
 YARDSTICK = "scripted-ego-link"
 PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
@@ -30,9 +32,9 @@ PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
 
 def _link_pairs(axis: str, better: str, worse: str) -> tuple[tuple[str, str], ...]:
     """The registry's pairs on ``axis`` among the hard-suite (``ego-link``) methods."""
-    from skytwin.methods import METHODS, paired
-
-    return tuple((a, b) for a, b in paired(axis, better, worse) if METHODS[a].state == "ego-link")
+    return tuple(
+        (a, b) for a, b in method_pairs(axis, better, worse) if METHODS[a].state == "ego-link"
+    )
 
 
 DT_PAIRS = _link_pairs("shield", "twin", "snapshot")

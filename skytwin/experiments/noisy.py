@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import bootstrap
 
+from skytwin.experiments.hard import DT_PAIRS
 from skytwin.experiments.report import EVALUATION_DIR, paired
 
 NOISY_DIR = EVALUATION_DIR / "noisy"
-DT_PAIRS = (("dt-td3-ego-link", "td3-ego-link"),)
 
 
 def _rows(folder: Path) -> dict[str, list[dict]]:
