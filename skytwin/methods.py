@@ -83,9 +83,9 @@ class Method:
             drawn uniformly from it (ours); None trains on the config's cities.
             Training only: evaluation and missions fly the config's cities.
         reward: what the agent is trained on: ``"paper"`` (the squashed g(r1..r6) + r7)
-            or ``"progress"`` (:mod:`skytwin.env.progress_reward`, ours: linear in data
-            delivered, distance closed and slots spent). Evaluations report the paper's
-            return either way.
+            or ``"progress"`` / ``"progress-time"`` (:mod:`skytwin.env.progress_reward`,
+            ours: linear in data delivered, distance closed and slots spent, with 0.05 or
+            0.2 a slot). Evaluations report the paper's return either way.
     """
 
     name: str
@@ -164,6 +164,10 @@ _EGO_LINK = _EGO_MIX | {"state": "ego-link", "boundary": "clamp", "reward": "pro
 must be flown around), substitution, the clamped band, the ``progress`` reward and mixed
 obstacle densities in training."""
 
+_EGO_TIME = _EGO_LINK | {"reward": "progress-time"}
+"""As ``_EGO_LINK`` with the ``progress-time`` reward (0.2 a slot, 30 a crash): where a
+GU's data takes many slots, the slots a descent saves must show in the return."""
+
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
@@ -232,6 +236,15 @@ METHODS: dict[str, Method] = {
         _learned("ddpg-ego-link", "ddpg", "snapshot",
                  "ddpg for heavy data: ego state with link entries, progress reward, clamp",
                  **_EGO_LINK),
+        _learned("dt-td3-ego-time", "td3", "twin",
+                 "dt-td3-ego-link trained on the progress-time reward (0.2 a slot)",
+                 **_EGO_TIME),
+        _learned("td3-ego-time", "td3", "snapshot",
+                 "td3-ego-link trained on the progress-time reward (0.2 a slot)",
+                 **_EGO_TIME),
+        _learned("dt-td3-ego-strict", "td3", "strict",
+                 "dt-td3-ego-time behind the strict shield (no move into unsensed cells)",
+                 **_EGO_TIME),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),
@@ -370,10 +383,10 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
         from skytwin.env.frame import TargetFrame
 
         env = TargetFrame(env, method.frame)
-    if method.reward == "progress":
+    if method.reward != "paper":
         from skytwin.env.progress_reward import ProgressReward
 
-        env = ProgressReward(env)
+        env = ProgressReward(env, method.reward)
     return env
 
 

@@ -24,18 +24,25 @@ discounted less. The approach term is a difference of distances (it sums to the
 distance closed over a leg), so it guides without rewarding detours. The env's own
 reward terms and episode metrics (``info``) are unchanged, so every table still reads
 the paper's return.
+
+The weights are a point on the reward axis (:data:`WEIGHTS`). ``progress`` is the one
+above. ``progress-time`` charges 0.2 a slot and 30 a crash: with heavy data the data
+term sums to K whatever the rate, so a descent that saves one slot of a GU's service
+was worth only 0.05 (TIME_COST) against the crash cost of 5 of a move into the unknown;
+at 0.2 a slot the slots a faster policy saves are a visible part of the return, and the
+crash cost is raised so that ending a mission early (``uav.on_crash = end`` stops the
+time cost too) never pays: 30 exceeds 0.2 x the slots left to any mission that is
+still within its time (docs/results.md, issue 21).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-
-REWARDS = ("paper", "progress")
-"""The reward axis of a method: the paper's squashed reward, or :class:`ProgressReward`."""
 
 TIME_COST = 0.05
 APPROACH_WEIGHT = 0.1
@@ -43,22 +50,42 @@ BLOCKED_COST = 0.5
 CRASH_COST = 5.0
 
 
-def progress_reward(outcome: Any, useful_bit: float, need_bit: float, step_m: float) -> float:
-    """The ``progress`` reward of one slot (see the module docstring).
+@dataclass(frozen=True)
+class Weights:
+    """The weights of the progress reward (see the module docstring)."""
+
+    time_cost: float = TIME_COST
+    approach_weight: float = APPROACH_WEIGHT
+    blocked_cost: float = BLOCKED_COST
+    crash_cost: float = CRASH_COST
+
+
+WEIGHTS = {"progress": Weights(), "progress-time": Weights(time_cost=0.2, crash_cost=30.0)}
+"""The progress rewards of the reward axis, by name."""
+
+REWARDS = ("paper", *WEIGHTS)
+"""The reward axis of a method: the paper's squashed reward, or a :class:`ProgressReward`."""
+
+
+def progress_reward(
+    outcome: Any, useful_bit: float, need_bit: float, step_m: float, weights: Weights = Weights()
+) -> float:
+    """The progress reward of one slot (see the module docstring).
 
     Args:
         outcome: the slot's ``skytwin.simulator.SlotOutcome``.
         useful_bit: the bits of this slot the served GU still needed [bit].
         need_bit: the data one GU needs [bit].
         step_m: the distance of a full-speed slot v_max * delta_s [m].
+        weights: the reward's weights (``progress`` by default).
     """
     closed_m = float(outcome.target_dist_before_m) - float(outcome.target_dist_after_m)
-    approach = APPROACH_WEIGHT * closed_m / step_m if math.isfinite(closed_m) else 0.0
-    reward = useful_bit / need_bit + approach - TIME_COST
+    approach = weights.approach_weight * closed_m / step_m if math.isfinite(closed_m) else 0.0
+    reward = useful_bit / need_bit + approach - weights.time_cost
     if outcome.crash:
-        reward -= CRASH_COST
+        reward -= weights.crash_cost
     elif outcome.averted:
-        reward -= BLOCKED_COST
+        reward -= weights.blocked_cost
     return reward
 
 
@@ -76,10 +103,17 @@ class ProgressReward(gym.Wrapper):
     """Replace a ``skytwin/Lawn-v0`` env's reward by :func:`progress_reward`.
 
     Any wrapper may sit between (the slot's outcome is read from the unwrapped env).
+
+    Args:
+        env: the env.
+        name: the reward's name on the reward axis (a key of :data:`WEIGHTS`).
     """
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, name: str = "progress") -> None:
         super().__init__(env)
+        if name not in WEIGHTS:
+            raise ValueError(f"progress reward {name!r} is not one of {', '.join(WEIGHTS)}")
+        self._weights = WEIGHTS[name]
         cfg = env.unwrapped.cfg
         self._need_bit = cfg.mission.data_mbit * 1e6
         self._step_m = cfg.uav.v_max_mps * cfg.slot.slot_s
@@ -89,5 +123,7 @@ class ProgressReward(gym.Wrapper):
         obs, _, terminated, truncated, info = self.env.step(action)
         sim = self.env.unwrapped.sim
         outcome = self.env.unwrapped.last_outcome
-        reward = progress_reward(outcome, useful_bits(sim, outcome), self._need_bit, self._step_m)
+        reward = progress_reward(
+            outcome, useful_bits(sim, outcome), self._need_bit, self._step_m, self._weights
+        )
         return obs, reward, terminated, truncated, info
