@@ -82,6 +82,10 @@ class Method:
         train_obstacle_ratio: (low, high): each training city's obstacle ratio is
             drawn uniformly from it (ours); None trains on the config's cities.
             Training only: evaluation and missions fly the config's cities.
+        rule: a scripted method's rule (a key of :data:`RULES`) instead of a fixed action.
+        teacher: a learned method's teacher (a key of :data:`RULES`): its first
+            ``td3.learning_starts`` steps fly the rule plus exploration noise instead of
+            uniform random actions (ours; :class:`skytwin.learning.loop.Learner`).
         reward: what the agent is trained on: ``"paper"`` (the squashed g(r1..r6) + r7)
             or ``"progress"`` / ``"progress-time"`` (:mod:`skytwin.env.progress_reward`,
             ours: linear in data delivered, distance closed and slots spent, with 0.05 or
@@ -101,6 +105,8 @@ class Method:
     boundary: str = "veto"
     action: tuple[float, float, float] | None = None
     train_obstacle_ratio: tuple[float, float] | None = None
+    rule: str | None = None
+    teacher: str | None = None
     reward: str = "paper"
 
     @property
@@ -167,6 +173,10 @@ obstacle densities in training."""
 _EGO_TIME = _EGO_LINK | {"reward": "progress-time"}
 """As ``_EGO_LINK`` with the ``progress-time`` reward (0.2 a slot, 30 a crash): where a
 GU's data takes many slots, the slots a descent saves must show in the return."""
+
+_EGO_GLIDE = _EGO_TIME | {"teacher": "glide"}
+"""As ``_EGO_TIME``, its first steps flown by the glide rule (:mod:`skytwin.planning.glide`)
+plus exploration noise: uniform random actions never show a descent that pays."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -245,6 +255,12 @@ METHODS: dict[str, Method] = {
         _learned("dt-td3-ego-strict", "td3", "strict",
                  "dt-td3-ego-time behind the strict shield (no move into unsensed cells)",
                  **_EGO_TIME),
+        _learned("dt-td3-ego-glide", "td3", "twin",
+                 "dt-td3-ego-time, its first steps flown by the glide rule (a teacher)",
+                 **_EGO_GLIDE),
+        _learned("td3-ego-glide", "td3", "snapshot",
+                 "td3-ego-time, its first steps flown by the glide rule (a teacher)",
+                 **_EGO_GLIDE),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),
@@ -263,6 +279,9 @@ METHODS: dict[str, Method] = {
         Method("scripted-ego-link", "scripted", "twin",
                "fixed action (1, -1, 0) in the *-ego-link env (no learning)",
                action=FULL_AHEAD, **_EGO_LINK),
+        Method("scripted-ego-glide", "scripted", "twin",
+               "the glide rule in the *-ego-link env: down to 60 m over the last 60 m",
+               rule="glide", **_EGO_LINK),
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
@@ -274,13 +293,15 @@ SCRIPTED = tuple(name for name, m in METHODS.items() if m.kind == "scripted")
 
 
 def yardstick(method: Method) -> Method | None:
-    """The scripted method of the same env (state, frame, shield rule, band), if any.
+    """The fixed-action scripted method of the same env (state, frame, shield rule, band).
 
     The scripted methods fly in ``twin`` mode; a fixed action reads no state, so the
-    mode changes only what its shield knows.
+    mode changes only what its shield knows. A rule (``scripted-ego-glide``) is a
+    baseline, not a yardstick. None when the env has no fixed-action method.
     """
     for m in METHODS.values():
-        if m.kind == "scripted" and all(getattr(m, a) == getattr(method, a) for a in ENV_AXES):
+        same_env = all(getattr(m, a) == getattr(method, a) for a in ENV_AXES)
+        if m.kind == "scripted" and m.rule is None and same_env:
             return m
     return None
 
@@ -390,6 +411,19 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
     return env
 
 
+RULES = ("glide",)
+"""The named rules of scripted methods and teachers (:func:`rule_policy`)."""
+
+
+def rule_policy(name: str) -> Policy:
+    """The policy of rule ``name``: ``glide`` is :class:`skytwin.planning.glide.GlidePolicy`."""
+    if name not in RULES:
+        raise MethodError(f"rule {name!r}; allowed: {', '.join(RULES)}")
+    from skytwin.planning.glide import GlidePolicy
+
+    return GlidePolicy()
+
+
 def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> Policy:
     """The policy that flies ``method``: a trained agent or a planner.
 
@@ -403,7 +437,7 @@ def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> 
             the scenario's area is not the one the policy was trained on.
     """
     if method.kind == "scripted":
-        return ConstantPolicy(method.action)
+        return rule_policy(method.rule) if method.rule else ConstantPolicy(method.action)
     if not method.learned:
         return _make_planner(method, cfg)
     policy = load_agent_policy(Path(path) if path else method.default_policy_path)

@@ -1,6 +1,7 @@
 """The training loop: resume equivalence, checkpoints, NaN stop, logs, and learning."""
 
 import csv
+import dataclasses
 
 import gymnasium as gym
 import numpy as np
@@ -216,3 +217,31 @@ def test_td3_learns_pendulum_well_beyond_the_random_policy(tmp_path):
             break
     print(f"random {np.mean(random_returns):.0f}, TD3 after 3000 steps {finals}")
     assert max(finals) > np.mean(random_returns) + 500
+
+
+def test_a_teacher_flies_the_first_steps_and_the_actor_the_rest():
+    """Before learning_starts the behaviour is the teacher's action plus the exploration
+    noise (the noise's standard deviation measured); from then on, the actor's."""
+    from skytwin.learning.loop import Learner
+
+    class Teacher:
+        resets = 0
+
+        def reset(self, env):
+            Teacher.resets += 1
+
+        def act(self, obs, env):
+            return np.full(1, 0.25)
+
+    td3 = dataclasses.replace(TD3, learning_starts=400, exploration_noise=0.1, batch_size=32)
+    env = _pendulum(steps=100)
+    learner = Learner(env, _agent(td3), np.random.default_rng(0), teacher=Teacher())
+    while learner.step < 400:
+        learner.episode(stop_at=400)
+    taught = learner.buffer.actions[:400, 0]
+    assert Teacher.resets == 4
+    assert abs(taught.mean() - 0.25) < 3 * 0.1 / np.sqrt(len(taught))
+    assert 0.09 < taught.std() < 0.11
+    obs, _ = env.reset(seed=1)
+    learner.agent.cfg = dataclasses.replace(td3, exploration_noise=0.0)
+    np.testing.assert_allclose(learner.action(obs), learner.agent.act(obs), atol=1e-6)

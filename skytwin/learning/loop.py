@@ -207,6 +207,9 @@ class Learner:
         rng: noise, random actions and minibatch sampling.
         train_freq: env steps per update round.
         updates_per_step: updates per round.
+        teacher: a policy (``reset(env)``, ``act(obs, env)``) whose action plus the
+            exploration noise replaces the uniform random one before ``learning_starts``
+            (None: uniform random, the paper's loop).
     """
 
     def __init__(
@@ -216,9 +219,10 @@ class Learner:
         rng: np.random.Generator,
         train_freq: int = 1,
         updates_per_step: int = 1,
+        teacher: Any = None,
     ) -> None:
         _check_env(env, agent)
-        self.env, self.agent, self.rng = env, agent, rng
+        self.env, self.agent, self.rng, self.teacher = env, agent, rng, teacher
         self.train_freq, self.updates_per_step = train_freq, updates_per_step
         self.buffer = ReplayBuffer(
             agent.input_space, agent.action_space, agent.cfg.buffer_size, device=agent.device
@@ -229,10 +233,18 @@ class Learner:
         self._unit_actions = bool(np.all(space.low == -1.0) and np.all(space.high == 1.0))
 
     def action(self, obs: np.ndarray) -> np.ndarray:
-        """Uniform random before ``learning_starts``, else pi(s) plus Gaussian noise."""
-        if self.step < self.agent.cfg.learning_starts:
+        """The behaviour action: pi(s) plus Gaussian noise once learning has started.
+
+        Before ``learning_starts``: uniform random, or the teacher's action plus noise.
+        """
+        td3 = self.agent.cfg
+        if self.step >= td3.learning_starts:
+            return self.agent.explore(obs, self.rng)
+        if self.teacher is None:
             return self.rng.uniform(-1.0, 1.0, self.agent.action_dim).astype(np.float32)
-        return self.agent.explore(obs, self.rng)
+        noise = self.rng.normal(0.0, td3.exploration_noise, size=self.agent.action_dim)
+        taught = np.asarray(self.teacher.act(obs, self.env), dtype=float)
+        return np.clip(taught + noise, -1.0, 1.0).astype(np.float32)
 
     def learn(self) -> dict[str, float]:
         """The updates due at this step; the last one's losses ({} when none is due).
@@ -265,6 +277,8 @@ class Learner:
             on_step: called after every step with that step's losses ({} if none).
         """
         obs, _ = self.env.reset(seed=seed, options=options)
+        if self.teacher is not None:
+            self.teacher.reset(self.env)
         stored = self.agent.preprocess(obs)
         ret, length, losses, done, cut = 0.0, 0, {}, False, False
         info: dict[str, Any] = {}

@@ -105,7 +105,7 @@ class _Run:
 
     def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
         from skytwin.agents.td3 import TD3Agent
-        from skytwin.methods import make_env
+        from skytwin.methods import make_env, rule_policy
 
         set_torch_threads(spec.threads)
         self.method, self.spec, self.out, self.cfg = method, spec, out, cfg
@@ -115,7 +115,10 @@ class _Run:
         space, act = self.env.observation_space, self.env.action_space
         self.agent = TD3Agent(space, act, self.td3, preset=spec.preset, seed=spec.seed)
         rng = np.random.default_rng(spec.seed)
-        self.learner = Learner(self.env, self.agent, rng, train_freq=spec.train_freq)
+        teacher = rule_policy(method.teacher) if method.teacher else None
+        self.learner = Learner(
+            self.env, self.agent, rng, train_freq=spec.train_freq, teacher=teacher
+        )
         self.env.reset(seed=spec.seed)  # seeds the env's scene stream once
         self.counters = _Counters()
         self.checkpointed_step = 0
