@@ -67,7 +67,8 @@ class Method:
         algo: ``"td3"`` or ``"ddpg"`` for learned methods, else None.
         planner: the planner's name for ``skytwin.planning.make_planner``, else None.
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
-            vector of :mod:`skytwin.env.ego_state`, our change for the CPU budget).
+            vector of :mod:`skytwin.env.ego_state`, our change for the CPU budget), with
+            link entries (``"ego-link"``) and near-field entries (``"ego-near"``).
         preset: the network preset it trains with by default.
         substitute: train and fly through :class:`skytwin.env.substitute.SafeSubstitution`
             (a shield that replaces a vetoed move by a safe one; ours).
@@ -174,6 +175,10 @@ _EGO_TIME = _EGO_LINK | {"reward": "progress-time"}
 """As ``_EGO_LINK`` with the ``progress-time`` reward (0.2 a slot, 30 a crash): where a
 GU's data takes many slots, the slots a descent saves must show in the return."""
 
+_EGO_NEAR = _EGO_TIME | {"state": "ego-near", "teacher": "glide"}
+"""As ``_EGO_TIME`` with the near-field entries (the last 100 m to the target at full
+scale) and the glide teacher."""
+
 _EGO_GLIDE = _EGO_TIME | {"teacher": "glide"}
 """As ``_EGO_TIME``, its first steps flown by the glide rule (:mod:`skytwin.planning.glide`)
 plus exploration noise: uniform random actions never show a descent that pays."""
@@ -261,6 +266,12 @@ METHODS: dict[str, Method] = {
         _learned("td3-ego-glide", "td3", "snapshot",
                  "td3-ego-time, its first steps flown by the glide rule (a teacher)",
                  **_EGO_GLIDE),
+        _learned("dt-td3-ego-near", "td3", "twin",
+                 "dt-td3-ego-glide with the near-field entries (the last 100 m at full scale)",
+                 **_EGO_NEAR),
+        _learned("td3-ego-near", "td3", "snapshot",
+                 "td3-ego-glide with the near-field entries (the last 100 m at full scale)",
+                 **_EGO_NEAR),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),
@@ -396,10 +407,11 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
         from skytwin.env.substitute import SafeSubstitution
 
         env = SafeSubstitution(env, cfg, method.shield)
-    if method.state in ("ego", "ego-link"):
+    if method.state in EGO_STATES:
         from skytwin.env.ego_state import EgoWrapper
 
-        env = EgoWrapper(env, link=method.state == "ego-link")  # and the target frame
+        link, near = method.state != "ego", method.state == "ego-near"
+        env = EgoWrapper(env, link=link, near=near)  # and the target frame
     elif method.frame != "absolute":
         from skytwin.env.frame import TargetFrame
 
@@ -410,6 +422,9 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
         env = ProgressReward(env, method.reward)
     return env
 
+
+EGO_STATES = ("ego", "ego-link", "ego-near")
+"""The egocentric vector states (:mod:`skytwin.env.ego_state`)."""
 
 RULES = ("glide",)
 """The named rules of scripted methods and teachers (:func:`rule_policy`)."""

@@ -70,15 +70,15 @@ def test_fill_markdown_replaces_only_the_marked_blocks(tmp_path):
 
 
 def test_hard_tables_pair_dt_and_algorithm_siblings_of_the_registry():
-    from skytwin.experiments.hard import ALGO_PAIRS, DT_PAIRS
+    from skytwin.experiments.hard import ALGO_PAIRS, DT_PAIRS, HARD_STATES
     from skytwin.methods import METHODS
 
     for a, b in DT_PAIRS:
         assert METHODS[a].shield == "twin" and METHODS[b].shield == "snapshot"
-        assert METHODS[a].algo == METHODS[b].algo and METHODS[a].state == "ego-link"
+        assert METHODS[a].algo == METHODS[b].algo and METHODS[a].state in HARD_STATES
     for a, b in ALGO_PAIRS:
         assert (METHODS[a].algo, METHODS[b].algo) == ("td3", "ddpg")
-        assert METHODS[a].shield == METHODS[b].shield and METHODS[b].state == "ego-link"
+        assert METHODS[a].shield == METHODS[b].shield and METHODS[b].state in HARD_STATES
     assert ("dt-td3-ego-link", "td3-ego-link") in DT_PAIRS
 
 

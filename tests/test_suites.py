@@ -148,6 +148,28 @@ def test_ego_link_state_adds_three_entries_in_bounds():
     assert max(served_rates) > -1.0  # some slot served a GU and reported its rate
 
 
+def test_ego_near_state_appends_the_target_offset_at_100_m_full_scale():
+    from skytwin.env.ego_state import NEAR_SCALE_M, ego_dim
+
+    cfg = suite_config("regulated-heavy")
+    scene = scene_from_seed(cfg, heldout_seed(cfg, 0))
+    near, link = (make_env(get_method(m), cfg) for m in ("dt-td3-ego-near", "dt-td3-ego-link"))
+    a, _ = near.reset(seed=0, options={"scene": scene})
+    b, _ = link.reset(seed=0, options={"scene": scene})
+    act = np.array([1.0, -1.0, 0.0], dtype=np.float32)
+    close = 0
+    for _ in range(40):
+        sim = near.unwrapped.sim
+        assert a.shape == (ego_dim(link=True, near=True),) == (ego_dim(link=True) + 2,)
+        np.testing.assert_array_equal(a[:-2], b)  # the ego-link state, then two entries
+        k = sim.target_user()
+        want = np.clip((sim.scene.users_m[k][:2] - sim.position_m[:2]) / NEAR_SCALE_M, -1, 1)
+        np.testing.assert_allclose(a[-2:], want, atol=1e-6)
+        close += bool(np.all(np.abs(a[-2:]) < 1.0))
+        a, b = near.step(act)[0], link.step(act)[0]
+    assert close > 0  # some slot came within the near field's full scale
+
+
 def test_ego_link_methods_are_one_family_with_a_yardstick():
     from skytwin.methods import paired, yardstick
 

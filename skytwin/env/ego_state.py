@@ -42,6 +42,11 @@ link        3     the target GU's data still needed / what a GU needs (to [-1, 1
                   served); +1 if last slot served the target, else -1
 ==========  ====  ===========================================================
 
+The ``ego-near`` state (ours) appends two near-field entries after those: the target's
+(dx, dy) / ``NEAR_SCALE_M`` clipped to [-1, 1]. The ``target`` entries are scaled by the
+area (1 000 m), so the last 60 m to a GU, where a descent starts, span 0.06 of their
+range; the near-field entries give that zone the whole range.
+
 The rate is what the UAV's own link reports (it is the service it gave), not the true
 city. It reads only what the paper's state shows (the GUs, the schedule, the UAV position and
 the shield's height map, which in ``snapshot`` mode is the latest sensing only); never
@@ -67,13 +72,25 @@ N_SCALARS = 10 + N_MEMORY
 STUCK_CAP = 10
 FRESH_MEMORY = np.array([-1.0, -1.0, 0.0, 0.0, 0.0], dtype=np.float32)
 N_LINK = 3
+N_NEAR = 2
+NEAR_SCALE_M = 100.0
+"""Full scale of the near-field entries [m]: a GU 100 m away or more reads +-1."""
 RATE_SCALE_BPS = 70e6
 """About the LoS rate 20 m from a GU (docs/design.md section 1): the link entry's full scale."""
 
 
-def ego_dim(link: bool = False) -> int:
-    """Length of the ego vector: 15 scalars, the (2W+1)^2 local map (and 3 link entries)."""
-    return N_SCALARS + (2 * HALF_WINDOW_CELLS + 1) ** 2 + (N_LINK if link else 0)
+def ego_dim(link: bool = False, near: bool = False) -> int:
+    """Length of the ego vector: 15 scalars, the (2W+1)^2 local map (3 link, 2 near entries)."""
+    return N_SCALARS + (2 * HALF_WINDOW_CELLS + 1) ** 2 + N_LINK * link + N_NEAR * near
+
+
+def near_entries(sim: Any) -> np.ndarray:
+    """(2,) near-field part: the target's (dx, dy) / ``NEAR_SCALE_M``, clipped (0 if none)."""
+    target = int(sim.target_user())
+    if target < 0:
+        return np.zeros(N_NEAR, dtype=np.float32)
+    d = np.asarray(sim.scene.users_m[target][:2], float) - np.asarray(sim.position_m[:2], float)
+    return np.clip(d / NEAR_SCALE_M, -1.0, 1.0).astype(np.float32)
 
 
 def link_entries(sim: Any, outcome: Any | None) -> np.ndarray:
@@ -159,18 +176,23 @@ class EgoWrapper(gym.Wrapper):
     Args:
         env: the env.
         link: append the link entries (:func:`link_entries`, the ``ego-link`` state).
+        near: then the near-field entries (:func:`near_entries`, the ``ego-near`` state).
     """
 
-    def __init__(self, env: gym.Env, link: bool = False) -> None:
+    def __init__(self, env: gym.Env, link: bool = False, near: bool = False) -> None:
         super().__init__(env)
-        self.link = link
-        self.observation_space = spaces.Box(-1.0, 1.0, (ego_dim(link),), np.float32)
+        self.link, self.near = link, near
+        self.observation_space = spaces.Box(-1.0, 1.0, (ego_dim(link, near),), np.float32)
         self._stuck = 0
 
     def _state(self, memory: np.ndarray, outcome: Any | None) -> np.ndarray:
         sim = self.env.unwrapped.sim
-        vector = ego_vector(sim, memory)
-        return np.concatenate([vector, link_entries(sim, outcome)]) if self.link else vector
+        parts = [ego_vector(sim, memory)]
+        if self.link:
+            parts.append(link_entries(sim, outcome))
+        if self.near:
+            parts.append(near_entries(sim))
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
         """Reset the env and the memory; the ego vector of the start."""

@@ -27,13 +27,15 @@ from skytwin.methods import METHODS
 from skytwin.methods import paired as method_pairs
 
 YARDSTICK = "scripted-ego-link"
+HARD_STATES = ("ego-link", "ego-near")
+"""The states of the hard-suite learners (the ego state with link entries)."""
 PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
 
 
 def _link_pairs(axis: str, better: str, worse: str) -> tuple[tuple[str, str], ...]:
-    """The registry's pairs on ``axis`` among the hard-suite (``ego-link``) methods."""
+    """The registry's pairs on ``axis`` among the hard-suite methods (``HARD_STATES``)."""
     return tuple(
-        (a, b) for a, b in method_pairs(axis, better, worse) if METHODS[a].state == "ego-link"
+        (a, b) for a, b in method_pairs(axis, better, worse) if METHODS[a].state in HARD_STATES
     )
 
 

@@ -254,11 +254,14 @@ def changes_from_paper(name: str) -> str:
     m = get_method(name)
     changes = []
     if m.kind == "scripted":
-        changes.append(f"fixed action {m.action} (no learning)")
+        what = f"the {m.rule} rule" if m.rule else f"fixed action {m.action}"
+        changes.append(f"{what} (no learning)")
     if m.state == "ego":
         changes.append("ego vector state")
     if m.state == "ego-link":
         changes.append("ego vector state with link entries")
+    if m.state == "ego-near":
+        changes.append("ego vector state with link and near-field entries")
     if m.frame == "target":
         changes.append("target-relative heading")
     if m.frame in ("cone", "narrow"):
@@ -273,6 +276,8 @@ def changes_from_paper(name: str) -> str:
         changes.append(f"trained on obstacle ratios {low}..{high}")
     if m.reward != "paper":
         changes.append(f"{m.reward} reward")
+    if m.teacher:
+        changes.append(f"first steps taught by the {m.teacher} rule")
     return ", ".join(changes) or "none (the paper's)"
 
 
