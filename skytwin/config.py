@@ -373,6 +373,10 @@ class TD3Config(_Validated):
     """2 for TD3's clipped double Q, 1 for DDPG."""
     learning_starts: int = _rng(5000, 0, 10**9)
     """Uniform-random steps before learning starts."""
+    clone_updates: int = _rng(3000, 0, 10**7)
+    """With a teacher (``skytwin.learning.loop.Learner``): when learning starts, this many
+    mini-batch steps fit the actor to the teacher's actions in the buffer, then as many
+    critic-only updates evaluate it, before the usual TD3 updates; unused without one."""
 
 
 SENSING_MODELS = ("none", "isac")

@@ -221,7 +221,8 @@ def test_td3_learns_pendulum_well_beyond_the_random_policy(tmp_path):
 
 def test_a_teacher_flies_the_first_steps_and_the_actor_the_rest():
     """Before learning_starts the behaviour is the teacher's action plus the exploration
-    noise (the noise's standard deviation measured); from then on, the actor's."""
+    noise (the noise's standard deviation measured); from then on, the actor's, which
+    learning starts by fitting to the teacher."""
     from skytwin.learning.loop import Learner
 
     class Teacher:
@@ -233,7 +234,9 @@ def test_a_teacher_flies_the_first_steps_and_the_actor_the_rest():
         def act(self, obs, env):
             return np.full(1, 0.25)
 
-    td3 = dataclasses.replace(TD3, learning_starts=400, exploration_noise=0.1, batch_size=32)
+    td3 = dataclasses.replace(
+        TD3, learning_starts=400, exploration_noise=0.1, batch_size=32, clone_updates=500
+    )
     env = _pendulum(steps=100)
     learner = Learner(env, _agent(td3), np.random.default_rng(0), teacher=Teacher())
     while learner.step < 400:
@@ -245,3 +248,8 @@ def test_a_teacher_flies_the_first_steps_and_the_actor_the_rest():
     obs, _ = env.reset(seed=1)
     learner.agent.cfg = dataclasses.replace(td3, exploration_noise=0.0)
     np.testing.assert_allclose(learner.action(obs), learner.agent.act(obs), atol=1e-6)
+    learner.step = 401  # the first update: the actor is cloned from the teacher
+    losses = learner.learn()
+    assert {"imitation_loss", "critic_loss"} <= set(losses) and "actor_loss" not in losses
+    cloned = np.array([learner.agent.act(s) for s in learner.buffer.arrays()["obs"][:400]])
+    assert abs(cloned.mean() - 0.25) < 0.03 and cloned.std() < 0.05  # the teacher's 0.25

@@ -167,8 +167,30 @@ class TD3Agent:
         noise = rng.normal(0.0, self.cfg.exploration_noise, size=self.action_dim)
         return np.clip(self.act(obs) + noise, -1.0, 1.0).astype(np.float32)
 
-    def update(self, batch: Batch) -> dict[str, float]:
+    def imitate(self, batch: Batch) -> float:
+        """One behaviour-cloning step: fit pi(s) to the batch's actions (mean squared error).
+
+        The targets follow: after the last step, :meth:`sync_targets` copies the actor.
+        """
+        obs = self._network_input(batch.obs)
+        loss = functional.mse_loss(self.actor(obs), batch.actions)
+        self._check_finite("imitation", loss)
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_opt.step()
+        return loss.item()
+
+    def sync_targets(self) -> None:
+        """Copy the online actor and critics into their targets (a hard update)."""
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_targets.load_state_dict(self.critics.state_dict())
+
+    def update(self, batch: Batch, actor: bool = True) -> dict[str, float]:
         """One TD3 iteration on a mini-batch (Algorithm 2, lines 7-15).
+
+        Args:
+            batch: the mini-batch.
+            actor: False updates the critics only (and their targets), leaving the actor.
 
         Returns:
             ``critic_loss``, ``q_mean`` and, on a policy update, ``actor_loss``.
@@ -193,7 +215,8 @@ class TD3Agent:
         info = {"critic_loss": critic_loss.item(), "q_mean": current_qs[0].mean().item()}
         # Delayed policy update: the actor and the targets move every policy_delay updates.
         if self.n_updates % cfg.policy_delay == 0:
-            info["actor_loss"] = self._update_actor(obs)
+            if actor:
+                info["actor_loss"] = self._update_actor(obs)
             # Soft target updates: theta' <- tau theta + (1 - tau) theta'.
             _soft_update(self.critic_targets, self.critics, cfg.tau)
             _soft_update(self.actor_target, self.actor, cfg.tau)

@@ -24,7 +24,7 @@ from collections import Counter
 import numpy as np
 
 from skytwin.config import Config
-from skytwin.evaluate import HELDOUT_SEED_BASE
+from skytwin.evaluate import heldout_seed
 from skytwin.methods import get_method, load_policy, make_env
 from skytwin.world.city import scene_from_seed
 
@@ -68,7 +68,7 @@ def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
     env, policy = make_env(method, cfg), load_policy(method, cfg)
     runs = []
     for i in range(missions):
-        seed = HELDOUT_SEED_BASE + i
+        seed = heldout_seed(cfg, i)
         runs.append(_fly(env, policy, scene_from_seed(cfg, seed), seed, cfg))
     actions = np.concatenate([np.array(r["actions"]) for r in runs])
     reasons = sum((r["reasons"] for r in runs), Counter())
@@ -111,7 +111,7 @@ def critic_scan(run_dir: str, name: str, scenario: int = 3, every: int = 10) -> 
                      preset=state["preset"])  # fmt: skip
     agent.load_state_dict(state)
     grid = torch.linspace(-1.0, 1.0, 5)
-    seed = HELDOUT_SEED_BASE + scenario
+    seed = heldout_seed(cfg, scenario)
     obs, _ = env.reset(seed=seed, options={"scene": scene_from_seed(cfg, seed)})
     rows, done, t = [], False, 0
     while not done:
@@ -158,7 +158,7 @@ def crashes(name: str, indices: range, cfg: Config | None = None) -> dict:
     fly_cfg = method.config(cfg)
     found = []
     for i in indices:
-        seed = HELDOUT_SEED_BASE + i
+        seed = heldout_seed(cfg, i)
         scene = scene_from_seed(cfg, seed)
         obs, _ = env.reset(seed=seed, options={"scene": scene})
         policy.reset(env)

@@ -208,8 +208,9 @@ class Learner:
         train_freq: env steps per update round.
         updates_per_step: updates per round.
         teacher: a policy (``reset(env)``, ``act(obs, env)``) whose action plus the
-            exploration noise replaces the uniform random one before ``learning_starts``
-            (None: uniform random, the paper's loop).
+            exploration noise replaces the uniform random one before ``learning_starts``;
+            learning then starts with :meth:`clone` (None: uniform random, the paper's
+            loop).
     """
 
     def __init__(
@@ -256,9 +257,27 @@ class Learner:
         ready = self.step > td3.learning_starts and self.step >= self.refill_until
         if not ready or self.step % self.train_freq or len(self.buffer) < td3.batch_size:
             return {}
+        if self.teacher is not None and self.step == td3.learning_starts + 1:
+            return self.clone()
         info: dict[str, float] = {}
         for _ in range(self.updates_per_step):
             info = self.agent.update(self.buffer.sample(td3.batch_size, self.rng))
+        return info
+
+    def clone(self) -> dict[str, float]:
+        """Start from the teacher; the last losses.
+
+        ``clone_updates`` behaviour-cloning steps on the buffer (the teacher's actions plus
+        noise), the targets synced, then as many critic-only updates.
+        """
+        td3 = self.agent.cfg
+        info: dict[str, float] = {}
+        for _ in range(td3.clone_updates):
+            batch = self.buffer.sample(td3.batch_size, self.rng)
+            info["imitation_loss"] = self.agent.imitate(batch)
+        self.agent.sync_targets()
+        for _ in range(td3.clone_updates):
+            info |= self.agent.update(self.buffer.sample(td3.batch_size, self.rng), actor=False)
         return info
 
     def episode(
