@@ -373,6 +373,10 @@ class TD3Config(_Validated):
     """2 for TD3's clipped double Q, 1 for DDPG."""
     learning_starts: int = _rng(5000, 0, 10**9)
     """Uniform-random steps before learning starts."""
+    bc_alpha: float = _rng(0.0, 0.0, 1e6)
+    """TD3+BC's alpha (Fujimoto and Gu, NeurIPS 2021): the actor maximises
+    alpha Q / mean|Q| - (pi(s) - a)^2 over the batch's actions a; 0 is plain TD3. A run with
+    a teacher uses ``TEACHER_BC_ALPHA`` (2.5, the paper's value) when this is 0."""
     clone_updates: int = _rng(3000, 0, 10**7)
     """With a teacher (``skytwin.learning.loop.Learner``): when learning starts, this many
     mini-batch steps fit the actor to the teacher's actions in the buffer, then as many

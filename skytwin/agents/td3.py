@@ -216,7 +216,7 @@ class TD3Agent:
         # Delayed policy update: the actor and the targets move every policy_delay updates.
         if self.n_updates % cfg.policy_delay == 0:
             if actor:
-                info["actor_loss"] = self._update_actor(obs)
+                info["actor_loss"] = self._update_actor(obs, batch.actions)
             # Soft target updates: theta' <- tau theta + (1 - tau) theta'.
             _soft_update(self.critic_targets, self.critics, cfg.tau)
             _soft_update(self.actor_target, self.actor, cfg.tau)
@@ -240,11 +240,20 @@ class TD3Agent:
             # but a truncated transition (time limit) bootstraps.
             return batch.rewards + cfg.gamma * (1.0 - batch.terminated) * min_target_q
 
-    def _update_actor(self, obs: torch.Tensor) -> float:
-        """Deterministic policy gradient step: maximise Q_1(s, pi(s)); returns the loss."""
+    def _update_actor(self, obs: torch.Tensor, actions: torch.Tensor) -> float:
+        """Deterministic policy gradient step: maximise Q_1(s, pi(s)); returns the loss.
+
+        With ``bc_alpha`` > 0 the TD3+BC loss: -alpha Q / mean|Q| + (pi(s) - a)^2.
+        """
         critic = self.critics[0]
         critic.requires_grad_(False)  # the gradient flows through Q_1 into the actor only
-        actor_loss = -critic(obs, self.actor(obs)).mean()
+        pi = self.actor(obs)
+        q = critic(obs, pi)
+        if self.cfg.bc_alpha > 0:
+            scale = self.cfg.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
+            actor_loss = -scale * q.mean() + functional.mse_loss(pi, actions)
+        else:
+            actor_loss = -q.mean()
         critic.requires_grad_(True)
         self._check_finite("actor", actor_loss)
         self.actor_opt.zero_grad(set_to_none=True)

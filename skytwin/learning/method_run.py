@@ -86,6 +86,11 @@ class _Counters:
     best_score: tuple = (-math.inf, -math.inf)
 
 
+TEACHER_BC_ALPHA = 2.5
+"""TD3+BC's alpha for a run with a teacher (the value of Fujimoto and Gu, 2021): measured,
+plain TD3 updates after cloning the glide rule lost it within 5 000 steps."""
+
+
 def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:
     """The agent's hyper-parameters: the paper's, DDPG's variant, the run's sizes."""
     from skytwin.agents.td3 import ddpg_config
@@ -96,6 +101,8 @@ def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:
         changes["learning_starts"] = spec.learning_starts
     if spec.batch_size is not None:
         changes["batch_size"] = spec.batch_size
+    if method.teacher and td3.bc_alpha == 0:
+        changes["bc_alpha"] = TEACHER_BC_ALPHA
     td3 = dataclasses.replace(td3, **changes)
     return ddpg_config(td3) if method.algo == "ddpg" else td3
 
