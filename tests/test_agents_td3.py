@@ -171,3 +171,30 @@ def test_exploration_is_clipped_gaussian_noise_around_the_policy():
     quiet = _agent(exploration_noise=0.0)
     np.testing.assert_array_equal(quiet.explore(obs, rng), quiet.act(obs))
     assert resolve_device(None).type == ("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def test_td3_bc_pulls_the_actor_to_the_batch_actions_and_alpha_0_is_plain_td3():
+    """With a small alpha the TD3+BC actor loss is behaviour cloning: the actor's actions
+    approach the batch's; the plain loss does not. An actor critic-only update leaves the
+    actor as it was, and imitate() alone fits it too."""
+    batch = _batch(n=64)
+
+    def gap(agent):
+        with torch.no_grad():
+            return float((agent.actor(batch.obs) - batch.actions).pow(2).mean())
+
+    bc, plain = _agent(bc_alpha=1e-4, policy_delay=1), _agent(policy_delay=1)
+    start = gap(bc)
+    for _ in range(300):
+        bc.update(batch)
+        plain.update(batch)
+    assert gap(bc) < 0.3 * start and gap(plain) > 0.5 * start
+    frozen = _agent()
+    before = _flat(frozen.actor)
+    for _ in range(4):
+        frozen.update(batch, actor=False)
+    assert torch.equal(_flat(frozen.actor), before)
+    cloned = _agent()
+    for _ in range(300):
+        cloned.imitate(batch)
+    assert gap(cloned) < 0.3 * start
