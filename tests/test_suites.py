@@ -233,3 +233,23 @@ def test_a_suite_on_a_scene_flies_the_suite_s_data_volume():
             scene_file = load_scene_file(suite.scene)
             assert scene_file.data_mbit == suite.config.mission.data_mbit
             assert scene_file.config(suite.config).mission.data_mbit == 50.0
+
+
+def test_the_glide_rule_climbs_far_out_and_comes_down_to_its_point_near_the_target():
+    import math
+
+    from skytwin.planning.glide import GlideRule, glide_action
+
+    cfg, rule = suite_config("regulated-heavy"), GlideRule()
+    user = np.array([500.0, 500.0, 0.0])
+    np.testing.assert_allclose(glide_action(rule, np.array([100.0, 500.0, 120.0]), user, cfg),
+                               [1.0, 0.0, 0.0])  # at the ceiling: level, full speed  # fmt: skip
+    np.testing.assert_allclose(glide_action(rule, np.array([100.0, 500.0, 50.0]), user, cfg),
+                               [1.0, -0.5, 0.0])  # below it: 45 degrees up  # fmt: skip
+    pos = np.array([480.0, 500.0, 90.0])  # 20 m out, 30 m above the glide's end point
+    a = glide_action(rule, pos, user, cfg)
+    step = cfg.uav.v_max_mps * cfg.slot.slot_s
+    assert math.isclose(a[0], 2 * math.hypot(20.0, 30.0) / step - 1)  # there in this slot
+    assert math.isclose((a[1] + 1) * math.pi / 2, math.atan2(20.0, -30.0))  # straight at it
+    hover = glide_action(rule, np.array([500.0, 500.0, 60.0]), user, cfg)
+    assert hover[0] == -1.0  # at the point: speed 0
