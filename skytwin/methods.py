@@ -173,15 +173,15 @@ obstacle densities in training."""
 
 _EGO_TIME = _EGO_LINK | {"reward": "progress-time"}
 """As ``_EGO_LINK`` with the ``progress-time`` reward (0.2 a slot, 30 a crash): where a
-GU's data takes many slots, the slots a descent saves must show in the return."""
+GU's data takes many slots, the slots a descent saves must show in the return. Trained
+alone (and behind the strict shield, or with the glide teacher but no near-field
+entries) it stayed at the ceiling; those runs are ablations in results/REPORT.md, not
+registered methods."""
 
 _EGO_NEAR = _EGO_TIME | {"state": "ego-near", "teacher": "glide"}
 """As ``_EGO_TIME`` with the near-field entries (the last 100 m to the target at full
-scale) and the glide teacher."""
-
-_EGO_GLIDE = _EGO_TIME | {"teacher": "glide"}
-"""As ``_EGO_TIME``, its first steps flown by the glide rule (:mod:`skytwin.planning.glide`)
-plus exploration noise: uniform random actions never show a descent that pays."""
+scale) and the glide teacher (:mod:`skytwin.planning.glide`): its first steps fly the
+rule plus exploration noise, the actor is cloned from them, then TD3+BC."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -251,26 +251,11 @@ METHODS: dict[str, Method] = {
         _learned("ddpg-ego-link", "ddpg", "snapshot",
                  "ddpg for heavy data: ego state with link entries, progress reward, clamp",
                  **_EGO_LINK),
-        _learned("dt-td3-ego-time", "td3", "twin",
-                 "dt-td3-ego-link trained on the progress-time reward (0.2 a slot)",
-                 **_EGO_TIME),
-        _learned("td3-ego-time", "td3", "snapshot",
-                 "td3-ego-link trained on the progress-time reward (0.2 a slot)",
-                 **_EGO_TIME),
-        _learned("dt-td3-ego-strict", "td3", "strict",
-                 "dt-td3-ego-time behind the strict shield (no move into unsensed cells)",
-                 **_EGO_TIME),
-        _learned("dt-td3-ego-glide", "td3", "twin",
-                 "dt-td3-ego-time, its first steps flown by the glide rule (a teacher)",
-                 **_EGO_GLIDE),
-        _learned("td3-ego-glide", "td3", "snapshot",
-                 "td3-ego-time, its first steps flown by the glide rule (a teacher)",
-                 **_EGO_GLIDE),
         _learned("dt-td3-ego-near", "td3", "twin",
-                 "dt-td3-ego-glide with the near-field entries (the last 100 m at full scale)",
+                 "dt-td3-ego-link taught by the glide rule, progress-time reward, near-field state",
                  **_EGO_NEAR),
         _learned("td3-ego-near", "td3", "snapshot",
-                 "td3-ego-glide with the near-field entries (the last 100 m at full scale)",
+                 "td3-ego-link taught by the glide rule, progress-time reward, near-field state",
                  **_EGO_NEAR),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",

@@ -24,7 +24,7 @@ def test_each_learned_family_has_the_yardstick_of_its_env():
     assert yardstick(METHODS["dt-td3-map-narrow"]).name == "scripted-map-narrow"
     assert yardstick(METHODS["dt-td3-ego-mix"]).name == "scripted-ego-safe"  # same env
     assert yardstick(METHODS["td3-ego-link"]).name == "scripted-ego-link"
-    assert yardstick(METHODS["dt-td3-ego-glide"]).name == "scripted-ego-link"  # not the rule
+    assert yardstick(METHODS["dt-td3-ego-near"]) is None  # own state; hard.py pairs it by name
     assert yardstick(METHODS["dt-td3-ego"]) is None  # no scripted method in that env
     assert set(SCRIPTED) == {
         "scripted",
