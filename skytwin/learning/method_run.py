@@ -87,8 +87,8 @@ class _Counters:
 
 
 TEACHER_BC_ALPHA = 2.5
-"""TD3+BC's alpha for a run with a teacher (the value of Fujimoto and Gu, 2021): measured,
-plain TD3 updates after cloning the glide rule lost it within 5 000 steps."""
+"""TD3+BC's alpha for a run with a teacher (the value of Fujimoto and Gu, 2021): without
+it, plain TD3 updates after the cloning lose the clone (results/REPORT.md, issue 21)."""
 
 
 def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:

@@ -17,14 +17,11 @@ do. This rule is the simplest thing between them, in the target frame of the
   there until the GU is served.
 
 It reads only the schedule's target and the UAV's position (no map); the env's shield
-and substitution keep it off the buildings the twin knows. It is a yardstick
-(``scripted-ego-glide``) and a teacher: ``*-ego-glide`` methods fill their first
-``td3.learning_starts`` steps with its actions plus exploration noise instead of
-uniform random ones (``skytwin.learning.loop.Learner``).
-
-Measured on 20 held-out ``regulated-heavy`` cities (twin shield): the fixed rule 114.3 s,
-all completed; glide 60 m to 60 m, climbing at 45 degrees: 103.1 s, all completed, no
-crash; descending to 40-50 m instead crashed 2-3 of 20 (docs/results.md, issue 21).
+and substitution keep it off the buildings the twin knows. It is a baseline
+(``scripted-ego-glide``) and a teacher: the ``*-ego-near`` methods fly it, plus
+exploration noise, for their first ``td3.learning_starts`` steps instead of uniform
+random actions (``skytwin.learning.loop.Learner``). Its measured times and crashes are
+in results/REPORT.md (issue 21, session 7).
 """
 
 from __future__ import annotations
