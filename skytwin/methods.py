@@ -278,6 +278,9 @@ METHODS: dict[str, Method] = {
         Method("scripted-ego-glide", "scripted", "twin",
                "the glide rule in the *-ego-link env: down to 60 m over the last 60 m",
                rule="glide", **_EGO_LINK),
+        Method("scripted-ego-glide-safe", "scripted", "twin",
+               "the glide rule that climbs straight up where the twin is blind and detours",
+               rule="glide-safe", **_EGO_LINK),
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
@@ -411,17 +414,21 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
 EGO_STATES = ("ego", "ego-link", "ego-near")
 """The egocentric vector states (:mod:`skytwin.env.ego_state`)."""
 
-RULES = ("glide",)
+RULES = ("glide", "glide-safe")
 """The named rules of scripted methods and teachers (:func:`rule_policy`)."""
 
 
 def rule_policy(name: str) -> Policy:
-    """The policy of rule ``name``: ``glide`` is :class:`skytwin.planning.glide.GlidePolicy`."""
+    """The policy of rule ``name`` (:mod:`skytwin.planning.glide`).
+
+    ``glide`` is :class:`~skytwin.planning.glide.GlidePolicy`, ``glide-safe``
+    :class:`~skytwin.planning.glide.SafeGlidePolicy`.
+    """
     if name not in RULES:
         raise MethodError(f"rule {name!r}; allowed: {', '.join(RULES)}")
-    from skytwin.planning.glide import GlidePolicy
+    from skytwin.planning.glide import GlidePolicy, SafeGlidePolicy
 
-    return GlidePolicy()
+    return SafeGlidePolicy() if name == "glide-safe" else GlidePolicy()
 
 
 def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> Policy:

@@ -34,6 +34,7 @@ def test_each_learned_family_has_the_yardstick_of_its_env():
         "scripted-map-narrow",
         "scripted-ego-link",
         "scripted-ego-glide",
+        "scripted-ego-glide-safe",
     }
 
 

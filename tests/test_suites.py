@@ -253,3 +253,61 @@ def test_the_glide_rule_climbs_far_out_and_comes_down_to_its_point_near_the_targ
     assert math.isclose((a[1] + 1) * math.pi / 2, math.atan2(20.0, -30.0))  # straight at it
     hover = glide_action(rule, np.array([500.0, 500.0, 60.0]), user, cfg)
     assert hover[0] == -1.0  # at the point: speed 0
+
+
+def _fake_sim(cfg, pos_m, user_m, known, height_m):
+    """A simulator stand-in for the glide-safe rule: its position, one target, the twin."""
+    return SimpleNamespace(
+        cfg=cfg, position_m=np.asarray(pos_m, float), target_user=lambda: 0,
+        scene=SimpleNamespace(users_m=np.asarray([user_m], float)),
+        known=known, known_height_m=height_m, snapshot=known.copy(), snapshot_source_m=height_m,
+    )  # fmt: skip
+
+
+def test_the_safe_glide_climbs_straight_up_where_the_twin_is_blind_and_glides_where_it_sees():
+    from skytwin.planning.glide import SafeGlidePolicy
+
+    cfg = suite_config("regulated-heavy")
+    shape = (cfg.area.grid_m, cfg.area.grid_n)
+    step_m = cfg.uav.v_max_mps * cfg.slot.slot_s
+    policy = SafeGlidePolicy()
+    for z_m in (50.0, 100.0):  # room for a full step, and only 20 m to the ceiling
+        sim = _fake_sim(cfg, [100.0, 500.0, z_m], [500.0, 500.0, 0.0],
+                        np.zeros(shape, bool), np.zeros(shape))  # fmt: skip
+        env = SimpleNamespace(unwrapped=SimpleNamespace(sim=sim))
+        policy.reset(env)
+        blind = policy.act(None, env)
+        assert blind[1] == -1.0  # straight up
+        climb_m = (blind[0] + 1.0) / 2.0 * step_m
+        assert math.isclose(climb_m, min(step_m, cfg.uav.z_max_m - z_m), rel_tol=1e-6)
+        sim.known[:] = True  # every cell seen, none a building: the glide's own 45 degrees
+        sim.snapshot[:] = True
+        np.testing.assert_allclose(policy.act(None, env), [1.0, -0.5, 0.0])
+
+
+def test_the_safe_glide_heads_around_a_known_building_above_the_ceiling():
+    from skytwin.planning.glide import DETOUR_MARGIN_M, SafeGlidePolicy, detour_point_m
+
+    cfg = suite_config("regulated-heavy")
+    shape = (cfg.area.grid_m, cfg.area.grid_n)
+    height = np.zeros(shape)
+    height[30:32, 40:60] = 150.0  # a wall x 300..320 m, y 400..600 m, above the 120 m ceiling
+    pos, user = [100.0, 500.0, 120.0], [500.0, 500.0, 0.0]
+    sim = _fake_sim(cfg, pos, user, np.ones(shape, bool), height)
+    aim = detour_point_m(sim, np.array(user), cfg)
+    grow = cfg.uav.clearance_m + DETOUR_MARGIN_M
+    assert abs(aim[1] - 500.0) >= 100.0 + grow - 1e-6  # past an end of the wall
+    assert abs(aim[0] - 300.0) <= grow + 1.0  # at its near corner
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    xy = np.array(pos[:2]) + t * (aim[:2] - np.array(pos[:2]))  # brute force along the leg
+    gap = np.maximum(np.maximum(300.0 - xy[:, 0], xy[:, 0] - 320.0),
+                     np.maximum(400.0 - xy[:, 1], xy[:, 1] - 600.0))  # fmt: skip
+    assert gap.min() >= cfg.uav.clearance_m
+    env = SimpleNamespace(unwrapped=SimpleNamespace(sim=sim))
+    policy = SafeGlidePolicy()
+    policy.reset(env)
+    turn_rad = policy.act(None, env)[2] * math.pi
+    want_rad = math.atan2(aim[1] - 500.0, aim[0] - 100.0)  # the target's bearing is 0
+    assert math.isclose(turn_rad, want_rad, abs_tol=1e-9)
+    height[30:32, 40:60] = 100.0  # below the ceiling: overflown, no detour
+    np.testing.assert_array_equal(detour_point_m(sim, np.array(user), cfg), user)

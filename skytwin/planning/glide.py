@@ -22,6 +22,22 @@ and substitution keep it off the buildings the twin knows. It is a baseline
 exploration noise, for their first ``td3.learning_starts`` steps instead of uniform
 random actions (``skytwin.learning.loop.Learner``). Its measured times and crashes are
 in results/REPORT.md (issue 21, session 7).
+
+:class:`SafeGlidePolicy` (``scripted-ego-glide-safe``, ours) is the same glide with the
+two faults measured on the held-out cities mended, using the twin as the DT-assisted
+methods do:
+
+- **Climbing blind.** The glide climbs out at 45 degrees from 60 m (or from the start's
+  20 m), where the sensed disk is 35 m (12 m) wide, into buildings not yet seen. Here a
+  move that the strict view (unknown cells are buildings up to the area's height) would
+  avert, made below the ceiling, is replaced by a straight climb: a building is a prism
+  standing on the ground, so the column above a free point is free.
+- **Stalling behind a building above the ceiling.** Flown straight at the target, the
+  substitution bounces off such a building until the episode ends. Here, when the
+  straight line to the target at the ceiling meets a known building that reaches it,
+  the UAV heads for the first corner of the shortest way around the known buildings
+  (:class:`~skytwin.planning.route.AltitudePlan` at the ceiling, the planners' own path
+  search).
 """
 
 from __future__ import annotations
@@ -31,6 +47,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from skytwin.env.frame import absolute_action
+from skytwin.planning.guard import Guard
+from skytwin.planning.paths import merge_cells, rects_at_altitude, segments_hit_rects
+from skytwin.planning.route import AltitudePlan
+from skytwin.world.kinematics import displacement_to_action, slot_displacement_m
 
 
 @dataclass(frozen=True)
@@ -90,3 +112,84 @@ class GlidePolicy:
         if k < 0:
             return np.array([1.0, -1.0, 0.0])
         return glide_action(self.rule, sim.position_m, sim.scene.users_m[k], sim.cfg)
+
+
+DETOUR_MARGIN_M = 1.0
+"""Distance kept beyond the clearance by the detour's path search [m] (the planners')."""
+
+
+def _tall_boxes(height_m: np.ndarray, floor_m: float, area: Any):
+    """The boxes of the cells at least ``floor_m`` tall.
+
+    Merged on the bounding window of those cells only: the whole map's merge is a Python
+    loop over every row, which each slot would pay.
+    """
+    tall = height_m >= floor_m
+    if not tall.any():
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    ii, jj = np.nonzero(tall)
+    i0, i1, j0, j1 = ii.min(), ii.max() + 1, jj.min(), jj.max() + 1
+    window = np.where(tall, height_m, 0.0)[i0:i1, j0:j1]
+    origin = (i0 * area.cell_x_m, j0 * area.cell_y_m)
+    return merge_cells(window, area.cell_x_m, area.cell_y_m, origin)
+
+
+def detour_point_m(sim: Any, user_m: np.ndarray, cfg: Any) -> np.ndarray:
+    """Where to head for ``user_m``: itself, or the first corner around the known buildings.
+
+    The corner is the first waypoint of the shortest path at the ceiling among the twin's
+    known buildings that reach it; the user itself when the straight line is clear or no
+    path is found.
+    """
+    pos = np.asarray(sim.position_m, dtype=float)
+    user = np.asarray(user_m, dtype=float)
+    grow_m = cfg.uav.clearance_m + DETOUR_MARGIN_M
+    boxes = _tall_boxes(sim.known_height_m, cfg.uav.z_max_m - grow_m, cfg.area)
+    rects = rects_at_altitude(*boxes, cfg.uav.z_max_m, grow_m)
+    if len(rects) == 0 or not segments_hit_rects(pos[:2], user[:2], rects)[0]:
+        return user
+    path = AltitudePlan(cfg, boxes, cfg.uav.z_max_m, DETOUR_MARGIN_M).graph.path(pos, user)
+    if not path or len(path) < 2:
+        return user
+    return np.array([path[0][0], path[0][1], user[2]])
+
+
+def _wrap_rad(angle_rad: float) -> float:
+    """``angle_rad`` wrapped into [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class SafeGlidePolicy(GlidePolicy):
+    """The glide rule that climbs only where the twin has seen and detours (module doc)."""
+
+    def reset(self, env: Any) -> None:
+        """Build the strict-view guard for the env's configuration."""
+        self.guard = Guard(env.unwrapped.sim.cfg, "strict")
+
+    def act(self, obs: np.ndarray, env: Any = None) -> np.ndarray:
+        """The glide action at the detour point, or a straight climb where it is blind."""
+        sim = env.unwrapped.sim
+        k = sim.target_user()
+        if k < 0:
+            return np.array([1.0, -1.0, 0.0])
+        cfg, pos = sim.cfg, np.asarray(sim.position_m, dtype=float)
+        user = np.asarray(sim.scene.users_m[k], dtype=float)
+        aim = detour_point_m(sim, user, cfg)
+        action = glide_action(self.rule, pos, aim, cfg)
+        bearing = math.atan2(*(user[1::-1] - pos[1::-1]))
+        action[2] = _wrap_rad(math.atan2(*(aim[1::-1] - pos[1::-1])) - bearing) / math.pi
+        return self._climb_if_blind(sim, action, bearing, cfg)
+
+    def _climb_if_blind(self, sim: Any, action: np.ndarray, bearing: float, cfg: Any):
+        """``action``, or a straight climb when the strict view averts it below the ceiling."""
+        pos = np.asarray(sim.position_m, dtype=float)
+        room_m = cfg.uav.z_max_m - pos[2]
+        env_action = absolute_action(action, bearing)
+        end = pos + slot_displacement_m(env_action, cfg.uav.v_max_mps, cfg.slot.slot_s)
+        end[2] = min(end[2], cfg.uav.z_max_m)
+        if room_m <= 1.0 or self.guard.is_safe(sim, pos, end):
+            return action
+        step_m = cfg.uav.v_max_mps * cfg.slot.slot_s
+        up = displacement_to_action(np.array([0.0, 0.0, min(room_m, step_m)]),
+                                    cfg.uav.v_max_mps, cfg.slot.slot_s)  # fmt: skip
+        return np.array([float(up[0]), -1.0, 0.0])
