@@ -6,7 +6,7 @@ committed evaluations (``results/evaluation/<suite>/``; nothing is flown):
 - the evaluation table (:func:`skytwin.experiments.report.evaluation_table`);
 - the paired comparisons of the issue's targets, city by city
   (:func:`skytwin.experiments.report.paired`): the best DT-assisted learned method
-  against its scripted yardstick, the best classical planner and the glide rule, and each
+  against its scripted yardstick, the best classical planner and the glide rules, and each
   DT-assisted method against its no-DT sibling;
 - over training runs (``seeds/<method>.json``): the IQM of the normalised score with its
   bootstrap interval over runs and the probability of improvement for the DT pairs and
@@ -27,8 +27,8 @@ from skytwin.methods import METHODS
 from skytwin.methods import paired as method_pairs
 
 YARDSTICK = "scripted-ego-link"
-RULE = "scripted-ego-glide"
-"""The glide rule (``skytwin.planning.glide``): a classical baseline that comes down."""
+RULES = ("scripted-ego-glide", "scripted-ego-glide-safe")
+"""The glide rules (``skytwin.planning.glide``): classical baselines that come down."""
 HARD_STATES = ("ego-link", "ego-near")
 """The states of the hard-suite learners (the ego state with link entries)."""
 PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
@@ -69,7 +69,7 @@ def paired_lines(folder: Path) -> list[str]:
            "|---|---|---|---|---|"]  # fmt: skip
     best = _best_planner(folder)
     pairs = [(a, YARDSTICK) for a, _ in DT_PAIRS] + [(a, best) for a, _ in DT_PAIRS if best]
-    pairs += [(a, RULE) for a, _ in DT_PAIRS]
+    pairs += [(a, rule) for rule in RULES for a, _ in DT_PAIRS]
     pairs += list(DT_PAIRS) + list(ALGO_PAIRS)
     for a, b in pairs:
         ra, rb = _rows(folder, a), _rows(folder, b)
