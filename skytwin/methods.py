@@ -68,7 +68,8 @@ class Method:
         planner: the planner's name for ``skytwin.planning.make_planner``, else None.
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
             vector of :mod:`skytwin.env.ego_state`, our change for the CPU budget), with
-            link entries (``"ego-link"``) and near-field entries (``"ego-near"``).
+            link entries (``"ego-link"``), near-field entries (``"ego-near"``) and unseen
+            cells read as walls (``"ego-seen"``).
         preset: the network preset it trains with by default.
         substitute: train and fly through :class:`skytwin.env.substitute.SafeSubstitution`
             (a shield that replaces a vetoed move by a safe one; ours).
@@ -182,6 +183,10 @@ _EGO_NEAR = _EGO_TIME | {"state": "ego-near", "teacher": "glide"}
 """As ``_EGO_TIME`` with the near-field entries (the last 100 m to the target at full
 scale) and the glide teacher (:mod:`skytwin.planning.glide`): its first steps fly the
 rule plus exploration noise, the actor is cloned from them, then TD3+BC."""
+
+_EGO_SEEN = _EGO_NEAR | {"state": "ego-seen", "teacher": "glide-safe"}
+"""As ``_EGO_NEAR`` with the unseen cells of the local map read as walls (``ego-seen``)
+and taught by the safe glide rule, which climbs straight up where the twin is blind."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -398,8 +403,9 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
     if method.state in EGO_STATES:
         from skytwin.env.ego_state import EgoWrapper
 
-        link, near = method.state != "ego", method.state == "ego-near"
-        env = EgoWrapper(env, link=link, near=near)  # and the target frame
+        link, near = method.state != "ego", method.state in ("ego-near", "ego-seen")
+        seen = method.state == "ego-seen"
+        env = EgoWrapper(env, link=link, near=near, seen=seen)  # and the target frame
     elif method.frame != "absolute":
         from skytwin.env.frame import TargetFrame
 
@@ -411,7 +417,7 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
     return env
 
 
-EGO_STATES = ("ego", "ego-link", "ego-near")
+EGO_STATES = ("ego", "ego-link", "ego-near", "ego-seen")
 """The egocentric vector states (:mod:`skytwin.env.ego_state`)."""
 
 RULES = ("glide", "glide-safe")

@@ -170,6 +170,38 @@ def test_ego_near_state_appends_the_target_offset_at_100_m_full_scale():
     assert close > 0  # some slot came within the near field's full scale
 
 
+@pytest.mark.parametrize("shield", ["twin", "snapshot"])
+def test_ego_seen_state_reads_every_unseen_cell_of_the_local_map_as_a_wall(shield):
+    from skytwin.env.ego_state import HALF_WINDOW_CELLS, N_SCALARS
+
+    cfg = suite_config("regulated-heavy")
+    scene = scene_from_seed(cfg, heldout_seed(cfg, 0))
+    near_m = dataclasses.replace(get_method("dt-td3-ego-near"), shield=shield)
+    near, seen = make_env(near_m, cfg), make_env(dataclasses.replace(near_m, state="ego-seen"), cfg)
+    a, _ = near.reset(seed=0, options={"scene": scene})
+    b, _ = seen.reset(seed=0, options={"scene": scene})
+    w, size = HALF_WINDOW_CELLS, 2 * HALF_WINDOW_CELLS + 1
+    walls = []
+    for _ in range(30):
+        sim = seen.unwrapped.sim
+        mask = sim.snapshot if shield == "snapshot" else sim.known
+        ix, iy = (sim.position_m[:2] // [cfg.area.cell_x_m, cfg.area.cell_y_m]).astype(int)
+        win_a = a[N_SCALARS : N_SCALARS + size * size].reshape(size, size)
+        win_b = b[N_SCALARS : N_SCALARS + size * size].reshape(size, size)
+        for di in range(size):  # brute force, cell by cell
+            for dj in range(size):
+                i, j = ix + di - w, iy + dj - w
+                inside = 0 <= i < mask.shape[0] and 0 <= j < mask.shape[1]
+                want = win_a[di, dj] if inside and mask[i, j] else 1.0
+                assert win_b[di, dj] == want
+        window = range(N_SCALARS, N_SCALARS + size * size)
+        np.testing.assert_array_equal(np.delete(a, window), np.delete(b, window))
+        walls.append(int((win_b == 1.0).sum() - (win_a == 1.0).sum()))
+        act = np.array([1.0, -0.5, 0.0], dtype=np.float32)  # 45 degrees up, at the target
+        a, b = near.step(act)[0], seen.step(act)[0]
+    assert max(walls) > 0  # some unseen cell was free in the known heights
+
+
 def test_ego_link_methods_are_one_family_with_a_yardstick():
     from skytwin.methods import paired, yardstick
 

@@ -47,6 +47,14 @@ The ``ego-near`` state (ours) appends two near-field entries after those: the ta
 area (1 000 m), so the last 60 m to a GU, where a descent starts, span 0.06 of their
 range; the near-field entries give that zone the whole range.
 
+The ``ego-seen`` state (ours) is the ``ego-near`` state with the cells of the local map
+that the shield's view has not seen (the twin's unknown cells; in ``snapshot`` mode every
+cell off the latest footprint) read as +1, a wall above the UAV, as the strict view reads
+them. With the known heights alone an unseen cell reads like a free one, so a learner
+cannot tell where it flies blind; that is where the glide crashed (climbing out from
+20-60 m, where the sensed disk is 12-35 m wide), and what the safe glide, its teacher,
+checks.
+
 The rate is what the UAV's own link reports (it is the service it gave), not the true
 city. It reads only what the paper's state shows (the GUs, the schedule, the UAV position and
 the shield's height map, which in ``snapshot`` mode is the latest sensing only); never
@@ -124,29 +132,40 @@ def _rel_xy(user_m: np.ndarray, pos_m: np.ndarray, size_m: np.ndarray) -> np.nda
     return np.clip((user_m[:2] - pos_m[:2]) / size_m, -1.0, 1.0)
 
 
-def local_window(height_m: np.ndarray, pos_m: np.ndarray, cell_m: np.ndarray) -> np.ndarray:
+def local_window(
+    height_m: np.ndarray, pos_m: np.ndarray, cell_m: np.ndarray, seen: np.ndarray | None = None
+) -> np.ndarray:
     """(2W+1, 2W+1) window of ``(h - z) / 50`` around the UAV's cell, +1 outside the area.
 
     Args:
         height_m: (m, n) heights the shield knows [m].
         pos_m: (3,) UAV position [m].
         cell_m: (2,) cell sizes [m].
+        seen: (m, n) cells the shield's view has seen; the others read +1 (None: all).
     """
     w = HALF_WINDOW_CELLS
     m, n = height_m.shape
     ix, iy = (np.floor(pos_m[:2] / cell_m)).astype(int)
     ix, iy = min(max(ix, 0), m - 1), min(max(iy, 0), n - 1)
     rel = np.clip((height_m - pos_m[2]) / HEIGHT_SCALE_M, -1.0, 1.0)
+    if seen is not None:
+        rel = np.where(seen, rel, 1.0)
     padded = np.pad(rel, w, constant_values=1.0)
     return padded[ix : ix + 2 * w + 1, iy : iy + 2 * w + 1]
 
 
-def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY) -> np.ndarray:
+def seen_cells(sim: Any) -> np.ndarray:
+    """(m, n) cells the shield's view has seen: the twin's known ones, or the snapshot's."""
+    return np.asarray(sim.snapshot if sim.shield_mode == "snapshot" else sim.known, dtype=bool)
+
+
+def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY, seen: bool = False) -> np.ndarray:
     """The (ego_dim(),) float32 state of a ``skytwin.simulator.Simulator``.
 
     Args:
         sim: the simulator.
         memory: (5,) :func:`memory_entries` of the last slot (fresh at the start).
+        seen: unseen cells of the local map read +1 (the ``ego-seen`` state).
     """
     cfg = sim.cfg
     size = np.array([cfg.area.size_x_m, cfg.area.size_y_m])
@@ -166,7 +185,8 @@ def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY) -> np.ndarray:
     out[9] = 1.0 if ks else -1.0
     out[10:N_SCALARS] = memory
     cell = np.array([cfg.area.cell_x_m, cfg.area.cell_y_m])
-    out[N_SCALARS:] = local_window(np.asarray(sim.state_height_m()), pos, cell).ravel()
+    mask = seen_cells(sim) if seen else None
+    out[N_SCALARS:] = local_window(np.asarray(sim.state_height_m()), pos, cell, mask).ravel()
     return np.clip(out, -1.0, 1.0)
 
 
@@ -177,17 +197,20 @@ class EgoWrapper(gym.Wrapper):
         env: the env.
         link: append the link entries (:func:`link_entries`, the ``ego-link`` state).
         near: then the near-field entries (:func:`near_entries`, the ``ego-near`` state).
+        seen: unseen cells of the local map read +1 (the ``ego-seen`` state).
     """
 
-    def __init__(self, env: gym.Env, link: bool = False, near: bool = False) -> None:
+    def __init__(
+        self, env: gym.Env, link: bool = False, near: bool = False, seen: bool = False
+    ) -> None:
         super().__init__(env)
-        self.link, self.near = link, near
+        self.link, self.near, self.seen = link, near, seen
         self.observation_space = spaces.Box(-1.0, 1.0, (ego_dim(link, near),), np.float32)
         self._stuck = 0
 
     def _state(self, memory: np.ndarray, outcome: Any | None) -> np.ndarray:
         sim = self.env.unwrapped.sim
-        parts = [ego_vector(sim, memory)]
+        parts = [ego_vector(sim, memory, self.seen)]
         if self.link:
             parts.append(link_entries(sim, outcome))
         if self.near:

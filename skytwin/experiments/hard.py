@@ -29,7 +29,7 @@ from skytwin.methods import paired as method_pairs
 YARDSTICK = "scripted-ego-link"
 RULES = ("scripted-ego-glide", "scripted-ego-glide-safe")
 """The glide rules (``skytwin.planning.glide``): classical baselines that come down."""
-HARD_STATES = ("ego-link", "ego-near")
+HARD_STATES = ("ego-link", "ego-near", "ego-seen")
 """The states of the hard-suite learners (the ego state with link entries)."""
 PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
 

@@ -262,6 +262,8 @@ def changes_from_paper(name: str) -> str:
         changes.append("ego vector state with link entries")
     if m.state == "ego-near":
         changes.append("ego vector state with link and near-field entries")
+    if m.state == "ego-seen":
+        changes.append("ego vector state with link and near-field entries, unseen cells as walls")
     if m.frame == "target":
         changes.append("target-relative heading")
     if m.frame in ("cone", "narrow"):
