@@ -82,7 +82,8 @@ def paired_lines(folder: Path) -> list[str]:
 
 
 def run_lines(folder: Path) -> list[str]:
-    """Markdown rows over training runs: IQM score [interval], P(DT > no DT), P(TD3 > DDPG)."""
+    """Markdown rows over training runs: IQM score [interval], the range of the runs'
+    completed and crash-free shares, P(DT > no DT), P(TD3 > DDPG)."""
     from skytwin.experiments.fig_card import ORACLE
     from skytwin.experiments.runstats import city_scores, improvement_probability, iqm_interval
 
@@ -100,20 +101,27 @@ def run_lines(folder: Path) -> list[str]:
     def rng() -> np.random.Generator:  # one stream per row: a row does not move with others
         return np.random.default_rng(0)
 
-    out = ["| method | runs | IQM score (oracle time / time, 0 failed) | 95% interval over runs |",
-           "|---|---|---|---|"]  # fmt: skip
+    def shares(method: str) -> str:  # completed and crash-free, each run's share, min..max
+        done = [np.mean([r["completed"] for r in run]) for run in runs[method]]
+        safe = [np.mean([r["crashes"] == 0 for r in run]) for run in runs[method]]
+        return " | ".join(f"{min(v):.0%}" if min(v) == max(v) else f"{min(v):.0%} .. {max(v):.0%}"
+                          for v in (done, safe))  # fmt: skip
+
+    out = ["| method | runs | IQM score (oracle time / time, 0 failed) | 95% interval over runs "
+           "| completed (runs) | crash-free (runs) |", "|---|---|---|---|---|---|"]  # fmt: skip
     for m in sorted(runs, key=lambda m: -iqm_interval(matrix(m), rng())["iqm"]):
         if m == ORACLE:
             continue
         s = iqm_interval(matrix(m), rng())
         interval = "-" if s["runs"] < 2 else f"{s['low']:.3f} .. {s['high']:.3f}"
-        out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} |")
+        out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} | {shares(m)} |")
     for a, b in DT_PAIRS + ALGO_PAIRS:
         if a in runs and b in runs:
             ma, mb = matrix(a), matrix(b)
             p = improvement_probability(ma, mb, rng())
             interval = f"{p['low']:.3f} .. {p['high']:.3f}" if min(len(ma), len(mb)) > 1 else "-"
-            out.append(f"| P(`{a}` > `{b}`) | {len(ma)} / {len(mb)} | {p['p']:.3f} | {interval} |")
+            out.append(f"| P(`{a}` > `{b}`) | {len(ma)} / {len(mb)} | {p['p']:.3f} | {interval} "
+                       "| | |")  # fmt: skip
     return out
 
 
