@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from skytwin.env.frame import absolute_action
+from skytwin.env.frame import absolute_action, target_bearing_rad
 from skytwin.planning.guard import Guard
 from skytwin.planning.paths import merge_cells, rects_at_altitude, segments_hit_rects
 from skytwin.planning.route import AltitudePlan
@@ -176,8 +176,8 @@ class SafeGlidePolicy(GlidePolicy):
         user = np.asarray(sim.scene.users_m[k], dtype=float)
         aim = detour_point_m(sim, user, cfg)
         action = glide_action(self.rule, pos, aim, cfg)
-        bearing = math.atan2(*(user[1::-1] - pos[1::-1]))
-        action[2] = _wrap_rad(math.atan2(*(aim[1::-1] - pos[1::-1])) - bearing) / math.pi
+        bearing = target_bearing_rad(sim)
+        action[2] = _wrap_rad(math.atan2(aim[1] - pos[1], aim[0] - pos[0]) - bearing) / math.pi
         return self._climb_if_blind(sim, action, bearing, cfg)
 
     def _climb_if_blind(self, sim: Any, action: np.ndarray, bearing: float, cfg: Any):
