@@ -211,6 +211,13 @@ class Simulator:
             return self._twin.snapshot_height_m()
         return self._twin.known_height_m
 
+    def state_seen(self) -> np.ndarray:
+        """(m, n) bool: the cells the shield and the state have seen.
+
+        twin/strict: the known cells; snapshot: the latest sensing footprint.
+        """
+        return self._twin.snapshot if self.shield_mode == "snapshot" else self._twin.known
+
     # the slot ------------------------------------------------------------------------
     def step(self, action: np.ndarray) -> SlotOutcome:
         """Run one slot (docs/design.md section 2, steps 2-7) for an action in [-1, 1]^3."""

@@ -154,11 +154,6 @@ def local_window(
     return padded[ix : ix + 2 * w + 1, iy : iy + 2 * w + 1]
 
 
-def seen_cells(sim: Any) -> np.ndarray:
-    """(m, n) cells the shield's view has seen: the twin's known ones, or the snapshot's."""
-    return np.asarray(sim.snapshot if sim.shield_mode == "snapshot" else sim.known, dtype=bool)
-
-
 def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY, seen: bool = False) -> np.ndarray:
     """The (ego_dim(),) float32 state of a ``skytwin.simulator.Simulator``.
 
@@ -185,7 +180,7 @@ def ego_vector(sim: Any, memory: np.ndarray = FRESH_MEMORY, seen: bool = False) 
     out[9] = 1.0 if ks else -1.0
     out[10:N_SCALARS] = memory
     cell = np.array([cfg.area.cell_x_m, cfg.area.cell_y_m])
-    mask = seen_cells(sim) if seen else None
+    mask = sim.state_seen() if seen else None
     out[N_SCALARS:] = local_window(np.asarray(sim.state_height_m()), pos, cell, mask).ravel()
     return np.clip(out, -1.0, 1.0)
 
