@@ -198,3 +198,25 @@ def test_td3_bc_pulls_the_actor_to_the_batch_actions_and_alpha_0_is_plain_td3():
     for _ in range(300):
         cloned.imitate(batch)
     assert gap(cloned) < 0.3 * start
+
+
+def test_compiled_networks_learn_what_eager_ones_do(monkeypatch):
+    """compile_networks keeps the parameters and their names; updates agree to rounding.
+
+    The test compiles with ``aot_eager`` (graph capture and autograd as inductor sees them,
+    without its C++ build, which takes a minute); benchmarks/td3_variants.py times inductor.
+    """
+    from skytwin.agents import td3
+
+    monkeypatch.setattr(td3, "COMPILE_BACKEND", "aot_eager")
+    cfg = TD3Config(lr=1e-3, policy_delay=1)
+    eager = TD3Agent(OBS, ACT, cfg, preset="mlp", device="cpu", seed=0)
+    compiled = TD3Agent(OBS, ACT, cfg, preset="mlp", device="cpu", seed=0, compile_networks=True)
+    assert compiled.critics.state_dict().keys() == eager.critics.state_dict().keys()
+    for i in range(5):
+        batch = _batch(32, seed=i)
+        a, b = eager.update(batch), compiled.update(batch)
+        assert a["critic_loss"] == pytest.approx(b["critic_loss"], rel=1e-5, abs=1e-6)
+    for x, y in ((eager.actor, compiled.actor), (eager.critics, compiled.critics)):
+        assert torch.allclose(_flat(x), _flat(y), atol=1e-5)
+    assert not torch.equal(_flat(eager.actor), _flat(TD3Agent(OBS, ACT, cfg, "mlp", "cpu").actor))

@@ -32,6 +32,16 @@ TINY = {
         "1",
         "--cpu-only",
     ],
+    "td3_variants.py": [
+        "--presets",
+        "mlp",
+        "--updates",
+        "2",
+        "--warmup",
+        "1",
+        "--compile-backend",
+        "aot_eager",
+    ],  # fmt: skip
     "world_step.py": ["--slots", "200", "--repeats", "1"],
 }
 

@@ -13,6 +13,11 @@ transition has no future, a *truncated* one (time limit) does, so it bootstraps.
 Randomness: the networks are initialised and the smoothing noise drawn from torch
 generators seeded by ``seed`` (the global torch RNG is left alone); exploration noise
 comes from the numpy ``rng`` the caller passes in.
+
+``compile_networks=True`` wraps the actor, the critics and their targets with
+``torch.compile`` (:data:`COMPILE_BACKEND`): the same updates, rounded differently (a
+compiled run is not bit for bit an eager one), after about a minute of compiling; the
+gain is measured by ``benchmarks/td3_variants.py``.
 """
 
 from __future__ import annotations
@@ -41,6 +46,10 @@ class NonFiniteLossError(FloatingPointError):
 def ddpg_config(td3: TD3Config) -> TD3Config:
     """DDPG as a TD3 configuration: one critic, no target smoothing, policy delay 1."""
     return dataclasses.replace(td3, n_critics=1, target_noise=0.0, policy_delay=1)
+
+
+COMPILE_BACKEND = "inductor"
+"""The ``torch.compile`` backend of ``compile_networks`` (inductor: C++ on a CPU)."""
 
 
 def resolve_device(device: str | torch.device | None = None) -> torch.device:
@@ -91,6 +100,7 @@ class TD3Agent:
         preset: network preset, see :mod:`skytwin.agents.networks`.
         device: torch device; ``None`` picks ``cuda`` when available, else ``cpu``.
         seed: seeds the network initialisation and the target-smoothing noise.
+        compile_networks: ``torch.compile`` the networks' forward passes (module doc).
     """
 
     def __init__(
@@ -101,6 +111,7 @@ class TD3Agent:
         preset: str = "mlp",
         device: str | torch.device | None = None,
         seed: int = 0,
+        compile_networks: bool = False,
     ) -> None:
         self.cfg = cfg if cfg is not None else TD3Config()
         self.preset, self.seed = preset, seed
@@ -116,6 +127,9 @@ class TD3Agent:
         self.critics = nn.ModuleList(critics).to(self.device)
         self.actor_target = _frozen_copy(self.actor)
         self.critic_targets = _frozen_copy(self.critics)
+        if compile_networks:
+            for net in (self.actor, self.actor_target, *self.critics, *self.critic_targets):
+                net.compile(backend=COMPILE_BACKEND)  # in place: parameters and keys unchanged
         self.actor_opt = _adam(self.actor, self.cfg.lr)
         self.critic_opt = _adam(self.critics, self.cfg.lr)
         self.generator = torch.Generator(self.device).manual_seed(seed + 1)

@@ -208,6 +208,9 @@ def train(
     eval_every: int = typer.Option(20, min=1, help="episodes between evaluations"),
     checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
     threads: int = typer.Option(1, min=1, help="torch threads"),
+    compile_networks: bool = typer.Option(
+        False, "--compile", help="torch.compile the networks: faster updates, rounded differently"
+    ),
     seeds: str = typer.Option(
         None, help="one run per seed A:B into OUT/seed-<s>, side by side (instead of --seed)"
     ),
@@ -242,6 +245,7 @@ def train(
         eval_every=eval_every,
         checkpoint_every=checkpoint_every,
         threads=threads,
+        compile_networks=compile_networks,
     )
     cfg = config_from(config, sets, suite)
     if seeds is not None:

@@ -77,6 +77,7 @@ class RunSpec:
     eval_every: int = 20
     checkpoint_every: int = 10
     threads: int = 1
+    compile_networks: bool = False
 
 
 @dataclass
@@ -120,7 +121,14 @@ class _Run:
         self.eval_env = make_env(method, cfg)
         self.td3 = td3_config(method, spec, cfg)
         space, act = self.env.observation_space, self.env.action_space
-        self.agent = TD3Agent(space, act, self.td3, preset=spec.preset, seed=spec.seed)
+        self.agent = TD3Agent(
+            space,
+            act,
+            self.td3,
+            preset=spec.preset,
+            seed=spec.seed,
+            compile_networks=spec.compile_networks,
+        )
         rng = np.random.default_rng(spec.seed)
         teacher = rule_policy(method.teacher) if method.teacher else None
         self.learner = Learner(
