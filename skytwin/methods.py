@@ -92,6 +92,10 @@ class Method:
             or ``"progress"`` / ``"progress-time"`` (:mod:`skytwin.env.progress_reward`,
             ours: linear in data delivered, distance closed and slots spent, with 0.05 or
             0.2 a slot). Evaluations report the paper's return either way.
+        residual: a learned method's base rule (a key of :data:`RULES`): the policy's
+            action corrects the rule's (:class:`skytwin.env.residual.ResidualRule`,
+            residual RL; ours), and its first ``td3.learning_starts`` steps fly the rule
+            itself plus exploration noise (:func:`teacher_policy`).
     """
 
     name: str
@@ -110,6 +114,7 @@ class Method:
     rule: str | None = None
     teacher: str | None = None
     reward: str = "paper"
+    residual: str | None = None
 
     @property
     def learned(self) -> bool:
@@ -187,6 +192,11 @@ rule plus exploration noise, the actor is cloned from them, then TD3+BC."""
 _EGO_SEEN = _EGO_NEAR | {"state": "ego-seen", "teacher": "glide-safe"}
 """As ``_EGO_NEAR`` with the unseen cells of the local map read as walls (``ego-seen``)
 and taught by the safe glide rule, which climbs straight up where the twin is blind."""
+
+_EGO_RES = _EGO_SEEN | {"teacher": None, "residual": "glide-safe"}
+"""As ``_EGO_SEEN`` with residual actions on the safe glide
+(:class:`skytwin.env.residual.ResidualRule`): the policy corrects the rule instead of
+replacing it, and starts from a zero correction (the rule itself)."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -420,6 +430,10 @@ def make_env(method: Method, cfg: Config, **kwargs: Any) -> Any:
         from skytwin.env.progress_reward import ProgressReward
 
         env = ProgressReward(env, method.reward)
+    if method.residual:
+        from skytwin.env.residual import ResidualRule
+
+        env = ResidualRule(env, rule_policy(method.residual))
     return env
 
 
@@ -441,6 +455,20 @@ def rule_policy(name: str) -> Policy:
     from skytwin.planning.glide import GlidePolicy, SafeGlidePolicy
 
     return SafeGlidePolicy() if name == "glide-safe" else GlidePolicy()
+
+
+def teacher_policy(method: Method) -> Policy | None:
+    """What a learned method's first ``td3.learning_starts`` steps fly (plus noise).
+
+    Its teacher rule; for a residual method a zero correction (its base rule itself,
+    so that the behaviour cloning that follows starts the actor at 0); else None (the
+    paper's uniform random actions).
+    """
+    if method.teacher:
+        return rule_policy(method.teacher)
+    if method.residual:
+        return ConstantPolicy((0.0, 0.0, 0.0))
+    return None
 
 
 def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> Policy:

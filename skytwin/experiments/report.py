@@ -280,6 +280,8 @@ def changes_from_paper(name: str) -> str:
         changes.append(f"{m.reward} reward")
     if m.teacher:
         changes.append(f"first steps taught by the {m.teacher} rule")
+    if m.residual:
+        changes.append(f"corrects the {m.residual} rule (residual actions)")
     return ", ".join(changes) or "none (the paper's)"
 
 

@@ -102,7 +102,7 @@ def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:
         changes["learning_starts"] = spec.learning_starts
     if spec.batch_size is not None:
         changes["batch_size"] = spec.batch_size
-    if method.teacher and td3.bc_alpha == 0:
+    if (method.teacher or method.residual) and td3.bc_alpha == 0:
         changes["bc_alpha"] = TEACHER_BC_ALPHA
     td3 = dataclasses.replace(td3, **changes)
     return ddpg_config(td3) if method.algo == "ddpg" else td3
@@ -113,7 +113,7 @@ class _Run:
 
     def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
         from skytwin.agents.td3 import TD3Agent
-        from skytwin.methods import make_env, rule_policy
+        from skytwin.methods import make_env, teacher_policy
 
         set_torch_threads(spec.threads)
         self.method, self.spec, self.out, self.cfg = method, spec, out, cfg
@@ -130,7 +130,7 @@ class _Run:
             compile_networks=spec.compile_networks,
         )
         rng = np.random.default_rng(spec.seed)
-        teacher = rule_policy(method.teacher) if method.teacher else None
+        teacher = teacher_policy(method)
         self.learner = Learner(
             self.env, self.agent, rng, train_freq=spec.train_freq, teacher=teacher
         )
