@@ -14,8 +14,12 @@ import numpy as np
 
 from skytwin.env.lawn import METRIC_NAMES as METRIC_KEYS
 
-EXTRA_COUNTS = ("substitutions", "substitutions_boundary", "substitutions_obstacle", "clamps")
-"""Per-mission counts some envs report in ``info``, kept in a mission's metrics."""
+EXTRA_COUNTS = (
+    "substitutions", "substitutions_boundary", "substitutions_obstacle", "clamps",
+    "rule_fallbacks",
+)  # fmt: skip
+"""Per-mission counts some envs report in ``info``, kept in a mission's metrics
+(``rule_fallbacks``: :mod:`skytwin.env.residual`)."""
 SENSING_KEYS = ("spurious_vetoes", "map_precision", "map_recall")
 """Per-mission numbers of noisy sensing (``sensing.model = "isac"``), kept when present."""
 

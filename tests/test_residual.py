@@ -41,7 +41,9 @@ def test_a_zero_correction_flies_the_rule_slot_for_slot():
             ("residual", RESIDUAL, ConstantPolicy((0.0, 0.0, 0.0))),
         ):
             paths[name] = _traced(make_env(method, CFG), policy, scene, seed)
-        assert paths["rule"][1] == paths["residual"][1] == alone
+        residual = dict(paths["residual"][1])
+        assert residual.pop("rule_fallbacks") == 0  # a zero correction never stalls the rule
+        assert paths["rule"][1] == residual == alone
         np.testing.assert_array_equal(paths["rule"][0], paths["residual"][0])
         assert alone["completed"]
         turned = fly(make_env(RESIDUAL, CFG), ConstantPolicy((0.0, 0.0, 0.5)), scene, seed=seed)
@@ -73,3 +75,25 @@ def test_a_residual_method_starts_from_a_zero_correction_and_bad_scales_are_refu
     inner = make_env(get_method("dt-td3-ego-seen"), CFG)
     with pytest.raises(ValueError, match="residual scale 0.0"):
         ResidualRule(inner, rule_policy("glide-safe"), scale=0.0)
+
+
+def test_a_correction_that_holds_the_uav_against_the_rule_hands_over_after_stall_slots():
+    from skytwin.env.residual import STALL_SLOTS, ResidualRule
+
+    inner = make_env(get_method("dt-td3-ego-seen"), CFG)
+    slow = ResidualRule(inner, ConstantPolicy((-0.5, 0.0, 0.0)))  # the rule: a quarter speed
+    slow.reset(seed=1, options={"scene": scene_from_seed(CFG, 1)})
+    sim, hold = slow.unwrapped.sim, np.array([-1.0, 0.0, 0.0])  # cancels the rule's speed
+    moved, fallbacks = [], []
+    for _ in range(2 * (STALL_SLOTS + 1)):
+        start = sim.position_m.copy()
+        info = slow.step(hold)[-1]
+        moved.append(bool(np.linalg.norm(sim.position_m - start) > 0.5))
+        fallbacks.append(info["rule_fallbacks"])
+    cycle = [False] * STALL_SLOTS + [True]
+    assert moved == cycle * 2
+    assert fallbacks == [0] * STALL_SLOTS + [1] + [1] * STALL_SLOTS + [2]
+    hover = ResidualRule(inner, ConstantPolicy((-1.0, 0.0, 0.0)))  # the rule's own hover
+    hover.reset(seed=1, options={"scene": scene_from_seed(CFG, 1)})
+    infos = [hover.step(hold)[-1] for _ in range(2 * STALL_SLOTS)]
+    assert infos[-1]["rule_fallbacks"] == 0

@@ -15,6 +15,13 @@ frame, :mod:`skytwin.env.ego_state`):
 - the observation is the inner one with the rule's action at ``s`` appended (A entries
   in [-1, 1]), so the policy sees what it corrects.
 
+A correction can hold the UAV where the rule alone would move on (measured: hovering 3 m
+under the ceiling, where the safe glide asks for a short straight climb, for the rest of
+the episode, at times serving a GU through a building at a trickle). After
+:data:`STALL_SLOTS` slots in a row in which the UAV did not move although the rule asked
+it to (the rule's own hover, over a GU it serves, is not a stall), the rule flies alone
+until the UAV moves again; ``info`` counts those slots (``rule_fallbacks``).
+
 The rule is passed in (a :class:`skytwin.policy.Policy`: ``reset(env)``, ``act(obs, env)``
 reading the simulator through ``env.unwrapped``), so this layer imports no planner.
 """
@@ -31,6 +38,13 @@ RESIDUAL_SCALE = 0.5
 """The policy's authority: its action, times this, is added to the rule's. At 0.5 the
 heading can turn by up to 90 degrees either way and the speed change by a quarter of
 v_max: room to cut a corner or come lower, not to fly a different mission."""
+
+
+STALL_SLOTS = 5
+"""Slots in a row held still against the rule after which the rule flies alone."""
+
+MOVED_M = 0.5
+"""A slot whose start and end are closer than this did not move [m]."""
 
 
 class ResidualRule(gym.Wrapper):
@@ -55,6 +69,7 @@ class ResidualRule(gym.Wrapper):
         high = np.concatenate([obs.high, np.ones(n)]).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._base = np.zeros(n)
+        self._still, self._fallbacks = 0, 0
 
     def _with_base(self, obs: np.ndarray) -> np.ndarray:
         """``obs`` with the rule's action at the current state appended (and kept)."""
@@ -69,9 +84,19 @@ class ResidualRule(gym.Wrapper):
         """Reset the env and the rule; the observation with the rule's first action."""
         obs, info = self.env.reset(**kwargs)
         self.rule.reset(self)
+        self._still, self._fallbacks = 0, 0
         return self._with_base(obs), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """Fly the rule's action corrected by ``action``; the next observation."""
-        obs, reward, terminated, truncated, info = self.env.step(self.env_action(action))
+        """Fly the rule's action corrected by ``action`` (the rule alone after a stall)."""
+        sim = self.env.unwrapped.sim
+        start_m = np.array(sim.position_m, dtype=float)
+        rule_moves = self._base[0] > -1.0  # the speed component: -1 is a hover
+        stalled = self._still >= STALL_SLOTS
+        self._fallbacks += stalled
+        flown = self._base.copy() if stalled else self.env_action(action)
+        obs, reward, terminated, truncated, info = self.env.step(flown)
+        moved = np.linalg.norm(np.asarray(sim.position_m) - start_m) > MOVED_M
+        self._still = self._still + 1 if rule_moves and not moved else 0
+        info = info | {"rule_fallbacks": self._fallbacks}
         return self._with_base(obs), reward, terminated, truncated, info
