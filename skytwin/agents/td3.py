@@ -16,8 +16,9 @@ comes from the numpy ``rng`` the caller passes in.
 
 ``compile_networks=True`` wraps the actor, the critics and their targets with
 ``torch.compile`` (:data:`COMPILE_BACKEND`): the same updates, rounded differently (a
-compiled run is not bit for bit an eager one), after about a minute of compiling; the
-gain is measured by ``benchmarks/td3_variants.py``.
+compiled run is not bit for bit an eager one), after about a minute of compiling;
+``benchmarks/td3_variants.py`` measures whether it pays (on this project's CPU it did
+not: results/REPORT.md).
 """
 
 from __future__ import annotations

@@ -209,7 +209,7 @@ def train(
     checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
     threads: int = typer.Option(1, min=1, help="torch threads"),
     compile_networks: bool = typer.Option(
-        False, "--compile", help="torch.compile the networks: faster updates, rounded differently"
+        False, "--compile", help="torch.compile the networks (rounded differently; may not pay)"
     ),
     seeds: str = typer.Option(
         None, help="one run per seed A:B into OUT/seed-<s>, side by side (instead of --seed)"
