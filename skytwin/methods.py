@@ -122,6 +122,11 @@ class Method:
         return self.kind == "learned"
 
     @property
+    def taught(self) -> bool:
+        """True when training starts from a rule (a teacher, or the base of a residual)."""
+        return bool(self.teacher or self.residual)
+
+    @property
     def default_policy_path(self) -> Path:
         """``models/<name>.pt`` at the repository root (learned methods only)."""
         return MODELS_DIR / f"{self.name}.pt"
@@ -470,11 +475,9 @@ def teacher_policy(method: Method) -> Policy | None:
     so that the behaviour cloning that follows starts the actor at 0); else None (the
     paper's uniform random actions).
     """
-    if method.teacher:
-        return rule_policy(method.teacher)
-    if method.residual:
-        return ConstantPolicy((0.0, 0.0, 0.0))
-    return None
+    if not method.taught:
+        return None
+    return rule_policy(method.teacher) if method.teacher else ConstantPolicy((0.0, 0.0, 0.0))
 
 
 def load_policy(method: Method, cfg: Config, path: str | Path | None = None) -> Policy:

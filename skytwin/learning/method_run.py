@@ -102,7 +102,7 @@ def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:
         changes["learning_starts"] = spec.learning_starts
     if spec.batch_size is not None:
         changes["batch_size"] = spec.batch_size
-    if (method.teacher or method.residual) and td3.bc_alpha == 0:
+    if method.taught and td3.bc_alpha == 0:
         changes["bc_alpha"] = TEACHER_BC_ALPHA
     td3 = dataclasses.replace(td3, **changes)
     return ddpg_config(td3) if method.algo == "ddpg" else td3
