@@ -239,8 +239,8 @@ def test_a_teacher_flies_the_first_steps_and_the_actor_the_rest():
     )
     env = _pendulum(steps=100)
     learner = Learner(env, _agent(td3), np.random.default_rng(0), teacher=Teacher())
-    while learner.step < 400:
-        learner.episode(stop_at=400)
+    while learner.step < 400:  # the first reset seeds the env: the same states every run
+        learner.episode(seed=1 if learner.step == 0 else None, stop_at=400)
     taught = learner.buffer.actions[:400, 0]
     assert Teacher.resets == 4
     assert abs(taught.mean() - 0.25) < 3 * 0.1 / np.sqrt(len(taught))
