@@ -1,9 +1,10 @@
 """Where learning has room: mission time over the oracle's against data volume per GU.
 
 For each data volume (5 to 100 Mbit per GU) the methods of the budget (default: the
-fixed rule ``scripted-ego-link``, ``planner-free``, ``planner-twin`` and the shipped
-``*-ego-link`` learners) and ``planner-oracle`` fly the same held-out cities of the
-config (``skytwin figure room --suite regulated`` for the 120 m ceiling and dense
+fixed rule ``scripted-ego-link``, the safe glide ``scripted-ego-glide-safe`` (the best
+classical method on ``regulated-heavy``), ``planner-free``, ``planner-twin`` and the
+shipped residual learners ``*-ego-res``) and ``planner-oracle`` fly the same held-out
+cities of the config (``skytwin figure room --suite regulated`` for the 120 m ceiling and dense
 blocks). Each point: the mean over the cities both completed of the method's mission
 time / the oracle's, with its 95 % t-interval, and the completion rate. A ratio near 1
 leaves nothing to learn; the gap above 1 is what the twin and learning can win.
@@ -30,7 +31,8 @@ ORACLE = "planner-oracle"
 DEFAULT_POINTS = 3
 MAX_SCENARIOS = 20
 DEFAULT_METHODS = (
-    "scripted-ego-link", "planner-free", "planner-twin", "dt-td3-ego-link", "td3-ego-link",
+    "scripted-ego-link", "scripted-ego-glide-safe", "planner-free", "planner-twin",
+    "dt-td3-ego-res", "td3-ego-res",
 )  # fmt: skip
 
 
