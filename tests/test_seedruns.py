@@ -66,6 +66,14 @@ def test_two_seeds_give_the_same_records_locally_and_on_ray(tmp_path, local_ray)
     assert (models / "dt-td3-ego-link.pt").read_bytes() == (
         models / "dt-td3-ego-link" / "seed-0.pt"
     ).read_bytes()  # the default policy is the lowest seed's, not the best
+    beside = tmp_path / "beside"  # a study of runs beside a longer shipped default
+    (beside / "dt-td3-ego-link.pt").parent.mkdir()
+    (beside / "dt-td3-ego-link.pt").write_bytes(b"the long run")
+    ship_seeds("dt-td3-ego-link", tmp_path / "local", range(2), beside, tmp_path / "l2",
+               default=False)  # fmt: skip
+    assert set(run_policies("dt-td3-ego-link", beside)) == {0, 1}
+    assert (beside / "dt-td3-ego-link.pt").read_bytes() == b"the long run"
+    assert not (beside / "dt-td3-ego-link.json").exists()
     record = json.loads((models / "dt-td3-ego-link" / "seed-1.json").read_text())
     assert record["seed_run"]["steps"] == 60 and "wall_time_s" in record["seed_run"]
     # runs evaluated apart and merged are the runs evaluated together

@@ -111,10 +111,13 @@ def ship_seeds(
     models: str | Path = "models",
     logs: str | Path = "results/train",
     overwrite: bool = False,
+    default: bool = True,
 ) -> list[dict[str, Any]]:
     """Ship every seed's run as ``models/<name>/seed-<s>.pt``.
 
-    The lowest seed's policy (and record) is also the default ``models/<name>.pt``.
+    The lowest seed's policy (and record) is also the default ``models/<name>.pt``, unless
+    ``default=False``: a study of several shorter runs beside a longer shipped default,
+    whose flights (and committed results) stay as they are.
     """
     from skytwin.learning.method_run import ship_run
 
@@ -127,7 +130,7 @@ def ship_seeds(
         record_path.write_text(json.dumps(rec | {"seed_run": summary}, indent=2) + "\n")
         records.append(rec)
     first = min(seeds)
-    for ext in ("pt", "json"):
+    for ext in ("pt", "json") if default else ():
         src = Path(models) / name / f"seed-{first}.{ext}"
         dst = Path(models) / f"{name}.{ext}"
         if dst.exists() and not overwrite:
