@@ -4,8 +4,8 @@ For each data volume (5 to 100 Mbit per GU) the methods of the budget (default: 
 fixed rule ``scripted-ego-link``, the safe glide ``scripted-ego-glide-safe`` (the best
 classical method on ``regulated-heavy``), ``planner-free``, ``planner-twin`` and the
 shipped residual learners ``*-ego-res``) and ``planner-oracle`` fly the same held-out
-cities of the config (``skytwin figure room --suite regulated`` for the 120 m ceiling and dense
-blocks). Each point: the mean over the cities both completed of the method's mission
+cities of the config (``skytwin figure room --suite regulated`` for the 120 m ceiling
+and dense blocks). Each point: the mean over the cities both completed of the method's mission
 time / the oracle's, with its 95 % t-interval, and the completion rate. A ratio near 1
 leaves nothing to learn; the gap above 1 is what the twin and learning can win.
 

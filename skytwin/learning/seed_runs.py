@@ -129,8 +129,10 @@ def ship_seeds(
         record_path = Path(models) / name / f"seed-{s}.json"
         record_path.write_text(json.dumps(rec | {"seed_run": summary}, indent=2) + "\n")
         records.append(rec)
+    if not default:
+        return records
     first = min(seeds)
-    for ext in ("pt", "json") if default else ():
+    for ext in ("pt", "json"):
         src = Path(models) / name / f"seed-{first}.{ext}"
         dst = Path(models) / f"{name}.{ext}"
         if dst.exists() and not overwrite:
