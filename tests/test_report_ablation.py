@@ -96,3 +96,59 @@ def test_noisy_pairs_join_each_run_with_its_own_sibling(tmp_path):
     lines = pair_lines(tmp_path)
     assert len(lines) == 3 and "`dt-td3-ego-link-seed0` vs `td3-ego-link-seed0`" in lines[2]
     assert "-33%" in lines[2] and "(2)" in lines[2]  # completion 2/3 vs 3/3; 2 both done
+
+
+def _runs_file(folder, name, runs):
+    """A merged evaluation over runs: seed -> mission times (None: failed)."""
+    body = {str(s): {"scenarios": [{**r, "crashes": 0} for r in _rows(t)]} for s, t in runs.items()}
+    (folder / "seeds").mkdir(parents=True, exist_ok=True)
+    (folder / "seeds" / f"{name}.json").write_text(json.dumps({"runs": body}))
+
+
+def test_run_table_ranks_by_iqm_and_gives_a_rule_an_interval_over_the_other_runs():
+    from skytwin.experiments.hard import run_table
+
+    def runs(*times):
+        return [[{**r, "crashes": 0} for r in _rows(t)] for t in times]
+
+    table = run_table(
+        {"planner-oracle": runs([50.0, 50.0, 50.0]),
+         "fast": runs([50.0, 50.0, 50.0], [50.0, 50.0, 55.0]),  # scores 1 and 1 | 1, 1, 0.91
+         "rule": runs([100.0, 100.0, None])},  # 0.5, 0.5, 0 (failed): 3 cut none, IQM = mean
+        (("fast", "rule"), ("rule", "fast"), ("fast", "absent")),
+    )  # fmt: skip
+    assert [line.split(" | ")[0] for line in table[2:4]] == ["| `fast`", "| `rule`"]
+    assert "| `rule` | 1 | 0.333 | - |" in table[3] and "67% | 100%" in table[3]
+    assert table[4].startswith("| P(`fast` > `rule`) | 2 / 1 | 1.000 | 1.000 .. 1.000 |")
+    assert table[5].startswith("| P(`rule` > `fast`) | 1 / 2 | 0.000 |") and len(table) == 6
+    assert run_table({"fast": runs([50.0])}, ()) == []  # no oracle, no score
+
+
+def test_the_study_reads_its_learners_apart_from_the_shipped_runs(tmp_path):
+    from skytwin.experiments.study import STUDY, pairs, study_runs
+
+    paper, study = tmp_path / "paper", tmp_path / "study"
+    paper.mkdir()
+    for name in ("planner-oracle", "scripted-map-narrow", "dt-td3-map-narrow", "td3-map-narrow"):
+        _write(paper, name, _rows([50.0, 60.0]))
+    _runs_file(study, "dt-td3-map-narrow", {0: [55.0, 60.0], 1: [50.0, None]})
+    runs = study_runs(paper, study)
+    assert sorted(runs) == ["dt-td3-map-narrow", "planner-oracle", "scripted-map-narrow"]
+    assert len(runs["dt-td3-map-narrow"]) == 2  # the study's two runs, not the shipped one
+    found = pairs()
+    assert ("dt-td3-map-narrow", "td3-map-narrow") in found  # DT over no DT
+    assert ("dt-td3-map-narrow", "dt-ddpg-map-narrow") in found  # TD3 over DDPG
+    assert ("dt-td3-ego-mix", "scripted-ego-safe") in found  # learner over its yardstick
+    assert ("td3-ego-safe", "scripted-ego-safe") in found
+    assert all(a in STUDY for a, _ in found) and len(found) == len(set(found))
+
+
+def test_a_corner_is_every_action_component_saturated():
+    from skytwin.experiments.diagnose import CORNER_TOL, _at_corner, diagnose
+
+    a = np.array([[1.0, -1.0, -1.0], [1.0, -1.0, 0.0], [1 - CORNER_TOL / 2, -1.0, 1.0],
+                  [1 - 2 * CORNER_TOL, 1.0, 1.0]])  # fmt: skip
+    assert _at_corner(a).tolist() == [True, False, True, False]
+    # the fixed action (1, -1, 0) never sits at a corner and does not vary
+    found = diagnose("scripted-map-narrow", missions=1)
+    assert found["corner_share_of_slots"] == 0.0 and found["action_std"] == [0.0, 0.0, 0.0]

@@ -1,9 +1,11 @@
 """What a method does on held-out cities: its actions and why its moves were vetoed.
 
-``python -m skytwin.experiments.diagnose METHOD [N]`` flies the shipped policy of ``METHOD`` on
-the first N held-out evaluation cities and prints a JSON object: the mean and standard
+``python -m skytwin.experiments.diagnose METHOD [N [POLICY]]`` flies the shipped policy of
+``METHOD`` (or the policy file POLICY, e.g. a seed run ``models/<m>/seed-<s>.pt``) on the
+first N held-out evaluation cities and prints a JSON object: the mean and standard
 deviation of each action component over all slots (a state-independent actor has
-standard deviation 0), the share of vetoed slots by reason (``ceiling``, ``floor``,
+standard deviation 0), the share of slots at a corner of the action box (every component
+at -1 or 1: a saturated actor), the share of vetoed slots by reason (``ceiling``, ``floor``,
 ``wall``: the end point left the flight box; ``obstacle``: a known building), the
 altitude the UAV ends at, and per mission the slot from which it stopped moving for
 good (a hover to the end of the episode).
@@ -61,11 +63,18 @@ def _fly(env, policy, scene, seed: int, cfg: Config) -> dict:
             "slots": int(info["slots"]), "completed": bool(info["completed"])}  # fmt: skip
 
 
-def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
+CORNER_TOL = 1e-3
+"""How close to -1 or 1 an action component counts as saturated (a tanh actor never
+reaches the bound exactly)."""
+
+
+def diagnose(
+    name: str, missions: int = 10, cfg: Config | None = None, policy_path: str | None = None
+) -> dict:
     """The summary described in the module docstring for ``missions`` held-out cities."""
     cfg = cfg or Config()
     method = get_method(name)
-    env, policy = make_env(method, cfg), load_policy(method, cfg)
+    env, policy = make_env(method, cfg), load_policy(method, cfg, policy_path)
     runs = []
     for i in range(missions):
         seed = heldout_seed(cfg, i)
@@ -80,6 +89,7 @@ def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
         "completed": sum(r["completed"] for r in runs),
         "action_mean": np.round(actions.mean(axis=0), 3).tolist(),
         "action_std": np.round(actions.std(axis=0), 3).tolist(),
+        "corner_share_of_slots": round(float(_at_corner(actions).mean()), 3),
         "vetoed_share_of_slots": round(vetoed / len(actions), 3),
         "veto_reasons": {k: round(v / max(vetoed, 1), 3) for k, v in reasons.most_common()},
         "z_end_m": [round(r["z_end_m"], 1) for r in runs],
@@ -87,6 +97,11 @@ def diagnose(name: str, missions: int = 10, cfg: Config | None = None) -> dict:
             r["last_move_slot"] if r["last_move_slot"] < r["slots"] else None for r in runs
         ],  # fmt: skip
     }
+
+
+def _at_corner(actions: np.ndarray) -> np.ndarray:
+    """(slots,) True where every component of the (slots, dims) actions is at -1 or 1."""
+    return np.all(np.abs(np.abs(actions) - 1.0) <= CORNER_TOL, axis=1)
 
 
 def critic_scan(run_dir: str, name: str, scenario: int = 3, every: int = 10) -> dict:
@@ -199,7 +214,7 @@ def main(argv: list[str]) -> None:
         print(json.dumps(crashes(argv[1], parse_seeds(argv[2]), cfg)))
         return
     n = int(argv[1]) if len(argv) > 1 else 10
-    print(json.dumps(diagnose(argv[0], n)))
+    print(json.dumps(diagnose(argv[0], n, policy_path=argv[2] if len(argv) > 2 else None)))
 
 
 if __name__ == "__main__":

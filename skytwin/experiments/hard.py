@@ -84,10 +84,16 @@ def paired_lines(folder: Path) -> list[str]:
 def run_lines(folder: Path) -> list[str]:
     """Markdown rows over training runs: IQM score [interval], the range of the runs'
     completed and crash-free shares, P(DT > no DT), P(TD3 > DDPG)."""
+    return run_table(load_runs(folder), DT_PAIRS + ALGO_PAIRS)
+
+
+def run_table(runs: dict[str, list[list[dict]]], pairs: tuple[tuple[str, str], ...]) -> list[str]:
+    """Markdown rows over training runs of every method of ``runs`` (:func:`load_runs`;
+    the oracle's one run gives the normalised score), best IQM first, then P(A > B) for
+    each ``(A, B)`` of ``pairs`` that both have runs; [] without the oracle."""
     from skytwin.experiments.fig_card import ORACLE
     from skytwin.experiments.runstats import city_scores, improvement_probability, iqm_interval
 
-    runs = load_runs(folder)
     if ORACLE not in runs:
         return []
     oracle = [r.get("mission_time_s") for r in runs[ORACLE][0]]
@@ -115,11 +121,12 @@ def run_lines(folder: Path) -> list[str]:
         s = iqm_interval(matrix(m), rng())
         interval = "-" if s["runs"] < 2 else f"{s['low']:.3f} .. {s['high']:.3f}"
         out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} | {shares(m)} |")
-    for a, b in DT_PAIRS + ALGO_PAIRS:
+    for a, b in pairs:
         if a in runs and b in runs:
             ma, mb = matrix(a), matrix(b)
             p = improvement_probability(ma, mb, rng())
-            interval = f"{p['low']:.3f} .. {p['high']:.3f}" if min(len(ma), len(mb)) > 1 else "-"
+            # a fixed rule has one run: the interval then resamples the other side's runs
+            interval = f"{p['low']:.3f} .. {p['high']:.3f}" if max(len(ma), len(mb)) > 1 else "-"
             out.append(f"| P(`{a}` > `{b}`) | {len(ma)} / {len(mb)} | {p['p']:.3f} | {interval} "
                        "| | |")  # fmt: skip
     return out

@@ -492,9 +492,9 @@ def _suite_blocks() -> dict[str, str]:
         blocks["hard-noise"] = "\n".join(hard.noise_lines(hard_dir))
     if (EVALUATION_DIR / "helsinki-heavy").is_dir():
         blocks["hard-helsinki"] = evaluation_table(EVALUATION_DIR / "helsinki-heavy")
-    from skytwin.experiments import noisy
+    from skytwin.experiments import noisy, study
 
-    return blocks | noisy.blocks()
+    return blocks | noisy.blocks() | study.blocks()
 
 
 def fill_text(text: str, blocks: dict[str, str]) -> tuple[str, list[str]]:
