@@ -256,6 +256,23 @@ def test_card_reads_the_committed_paper_evaluations(tmp_path):
     assert rows["dt-td3"]["completion"] == 0.0 and rows["dt-td3"]["score_iqm"] == 0.0
 
 
+def test_the_runs_figure_reads_the_committed_runs_of_each_suite(tmp_path):
+    from skytwin.experiments.registry import make_figure
+
+    for suite, dt, no_dt in (("paper", "dt-td3-map-narrow", "td3-map-narrow"),
+                             ("regulated-heavy", "dt-td3-ego-res", "td3-ego-res")):  # fmt: skip
+        made = make_figure("runs", suite_config(suite), out=tmp_path / suite)
+        rows = made["results"]
+        methods = {r["name"]: r for r in rows if r["kind"] == "method"}
+        pairs = {(r["a"], r["b"]): r for r in rows if r["kind"] == "pair"}
+        assert made["png"].exists() and "planner-oracle" not in methods
+        assert methods[dt]["runs"] >= 2 and methods[dt]["low"] <= methods[dt]["value"]
+        assert methods[dt]["value"] <= methods[dt]["high"] <= 1.0 + 1e-9
+        p = pairs[(dt, no_dt)]
+        assert 0.0 <= p["low"] <= p["value"] <= p["high"] <= 1.0
+        assert [r["kind"] for r in rows] == sorted((r["kind"] for r in rows), key="mp".index)
+
+
 def test_a_suite_on_a_scene_flies_the_suite_s_data_volume():
     from skytwin.scenes.file import load_scene_file
 

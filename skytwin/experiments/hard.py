@@ -87,10 +87,17 @@ def run_lines(folder: Path) -> list[str]:
     return run_table(load_runs(folder), DT_PAIRS + ALGO_PAIRS)
 
 
-def run_table(runs: dict[str, list[list[dict]]], pairs: tuple[tuple[str, str], ...]) -> list[str]:
-    """Markdown rows over training runs of every method of ``runs`` (:func:`load_runs`;
+def run_stats(runs: dict[str, list[list[dict]]], pairs: tuple[tuple[str, str], ...]) -> list[dict]:
+    """The statistics over training runs of every method of ``runs`` (:func:`load_runs`;
     the oracle's one run gives the normalised score), best IQM first, then P(A > B) for
-    each ``(A, B)`` of ``pairs`` that both have runs; [] without the oracle."""
+    each ``(A, B)`` of ``pairs`` that both have runs; [] without the oracle.
+
+    A method's row: ``kind="method"``, ``name``, ``runs``, ``value`` (the IQM), ``low``,
+    ``high`` (NaN with one run), ``completed`` and ``crash_free`` (each run's share, min and
+    max). A pair's row: ``kind="pair"``, ``a``, ``b``, ``runs`` (of each), ``value`` (P),
+    ``low``, ``high`` (NaN when both have one run: a fixed rule has one run, and the
+    interval then resamples the other side's).
+    """
     from skytwin.experiments.fig_card import ORACLE
     from skytwin.experiments.runstats import city_scores, improvement_probability, iqm_interval
 
@@ -107,28 +114,53 @@ def run_table(runs: dict[str, list[list[dict]]], pairs: tuple[tuple[str, str], .
     def rng() -> np.random.Generator:  # one stream per row: a row does not move with others
         return np.random.default_rng(0)
 
-    def shares(method: str) -> str:  # completed and crash-free, each run's share, min..max
-        done = [np.mean([r["completed"] for r in run]) for run in runs[method]]
-        safe = [np.mean([r["crashes"] == 0 for r in run]) for run in runs[method]]
-        return " | ".join(f"{min(v):.0%}" if min(v) == max(v) else f"{min(v):.0%} .. {max(v):.0%}"
-                          for v in (done, safe))  # fmt: skip
+    def shares(method: str, done) -> tuple[float, float]:  # each run's share, min and max
+        v = [np.mean([done(r) for r in run]) for run in runs[method]]
+        return float(min(v)), float(max(v))
 
-    out = ["| method | runs | IQM score (oracle time / time, 0 failed) | 95% interval over runs "
-           "| completed (runs) | crash-free (runs) |", "|---|---|---|---|---|---|"]  # fmt: skip
-    for m in sorted(runs, key=lambda m: -iqm_interval(matrix(m), rng())["iqm"]):
+    out = []
+    for m in runs:
         if m == ORACLE:
             continue
         s = iqm_interval(matrix(m), rng())
-        interval = "-" if s["runs"] < 2 else f"{s['low']:.3f} .. {s['high']:.3f}"
-        out.append(f"| `{m}` | {s['runs']} | {s['iqm']:.3f} | {interval} | {shares(m)} |")
+        out.append({"kind": "method", "name": m, "runs": s["runs"], "value": s["iqm"],
+                    "low": s["low"], "high": s["high"],
+                    "completed": shares(m, lambda r: r["completed"]),
+                    "crash_free": shares(m, lambda r: r["crashes"] == 0)})  # fmt: skip
+    out.sort(key=lambda row: -row["value"])
     for a, b in pairs:
         if a in runs and b in runs:
             ma, mb = matrix(a), matrix(b)
             p = improvement_probability(ma, mb, rng())
-            # a fixed rule has one run: the interval then resamples the other side's runs
-            interval = f"{p['low']:.3f} .. {p['high']:.3f}" if max(len(ma), len(mb)) > 1 else "-"
-            out.append(f"| P(`{a}` > `{b}`) | {len(ma)} / {len(mb)} | {p['p']:.3f} | {interval} "
-                       "| | |")  # fmt: skip
+            one = max(len(ma), len(mb)) == 1
+            out.append({"kind": "pair", "a": a, "b": b, "runs": (len(ma), len(mb)),
+                        "value": p["p"], "low": float("nan") if one else p["low"],
+                        "high": float("nan") if one else p["high"]})  # fmt: skip
+    return out
+
+
+def run_table(runs: dict[str, list[list[dict]]], pairs: tuple[tuple[str, str], ...]) -> list[str]:
+    """:func:`run_stats` as Markdown rows: IQM score [interval], the range of the runs'
+    completed and crash-free shares, then P(A > B) [interval]."""
+    rows = run_stats(runs, pairs)
+    if not rows:
+        return []
+
+    def interval(row: dict) -> str:
+        return "-" if np.isnan(row["low"]) else f"{row['low']:.3f} .. {row['high']:.3f}"
+
+    def span(v: tuple[float, float]) -> str:
+        return f"{v[0]:.0%}" if v[0] == v[1] else f"{v[0]:.0%} .. {v[1]:.0%}"
+
+    out = ["| method | runs | IQM score (oracle time / time, 0 failed) | 95% interval over runs "
+           "| completed (runs) | crash-free (runs) |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        if r["kind"] == "method":
+            out.append(f"| `{r['name']}` | {r['runs']} | {r['value']:.3f} | {interval(r)} | "
+                       f"{span(r['completed'])} | {span(r['crash_free'])} |")  # fmt: skip
+        else:
+            out.append(f"| P(`{r['a']}` > `{r['b']}`) | {r['runs'][0]} / {r['runs'][1]} | "
+                       f"{r['value']:.3f} | {interval(r)} | | |")  # fmt: skip
     return out
 
 

@@ -26,6 +26,7 @@ FIGURES: dict[str, str] = {
     "datasize": "skytwin.experiments.fig_datasize",
     "room": "skytwin.experiments.fig_room",
     "card": "skytwin.experiments.fig_card",
+    "runs": "skytwin.experiments.fig_runs",  # beyond the paper: its claims over training runs
     "users": "skytwin.experiments.fig_users",
     "obstacles": "skytwin.experiments.fig_obstacles",
     "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
