@@ -266,11 +266,11 @@ def test_the_runs_figure_reads_the_committed_runs_of_each_suite(tmp_path):
         methods = {r["name"]: r for r in rows if r["kind"] == "method"}
         pairs = {(r["a"], r["b"]): r for r in rows if r["kind"] == "pair"}
         assert made["png"].exists() and "planner-oracle" not in methods
-        assert methods[dt]["runs"] >= 2 and methods[dt]["low"] <= methods[dt]["value"]
-        assert methods[dt]["value"] <= methods[dt]["high"] <= 1.0 + 1e-9
-        p = pairs[(dt, no_dt)]
-        assert 0.0 <= p["low"] <= p["value"] <= p["high"] <= 1.0
-        assert [r["kind"] for r in rows] == sorted((r["kind"] for r in rows), key="mp".index)
+        m, p, eps = methods[dt], pairs[(dt, no_dt)], 1e-9  # eps: equal runs round
+        assert m["runs"] >= 2 and m["low"] - eps <= m["value"] <= m["high"] + eps <= 1.0 + 2 * eps
+        assert 0.0 <= p["low"] - eps <= p["value"] <= p["high"] + eps <= 1.0 + 2 * eps
+        kinds = [r["kind"] for r in rows]
+        assert kinds == sorted(kinds, key=("method", "pair").index)  # the methods, then the pairs
 
 
 def test_a_suite_on_a_scene_flies_the_suite_s_data_volume():

@@ -60,7 +60,9 @@ def _panel(ax, rows: list[dict], labels: list[str]) -> None:
     low = np.array([r["low"] for r in rows])
     high = np.array([r["high"] for r in rows])
     has = ~np.isnan(low)
-    ax.errorbar(v[has], y[has], xerr=[v[has] - low[has], high[has] - v[has]], fmt="o", capsize=3)
+    # a percentile interval need not hold its point (and equal runs round): clip at 0
+    err = np.maximum(0.0, [v[has] - low[has], high[has] - v[has]])
+    ax.errorbar(v[has], y[has], xerr=err, fmt="o", capsize=3)
     ax.plot(v[~has], y[~has], "s", color="grey", label="one run (no interval)")
     ax.set_yticks(y, labels)
     ax.invert_yaxis()
