@@ -82,7 +82,7 @@ def plot(results: list[dict], out: str | Path | None = None) -> Path:
     fig, (left, right) = plt.subplots(1, 2, figsize=(15, height))
     _panel(left, methods, [f"{r['name']} ({r['runs']})" for r in methods])
     left.set(xlabel="IQM of oracle time / method time (0: failed), runs in brackets")
-    left.legend(loc="lower left", fontsize=8)
+    left.legend(loc="best", fontsize=8)
     if pairs:
         _panel(right, pairs, [f"{r['a']} > {r['b']}" for r in pairs])
         right.axvline(0.5, color="grey", lw=0.8, ls="--")
