@@ -33,8 +33,6 @@ def run(cfg: Config | None = None, out: str | Path | None = None) -> list[dict]:
     suite = suite_of(cfg or Config())
     if suite == "paper":
         runs, pairs = study.study_runs(), study.pairs()
-        keep = set(study.STUDY) | {b for _, b in pairs} | {"planner-oracle"}
-        runs = {m: r for m, r in runs.items() if m in keep}
     else:
         runs, pairs = load_runs(evaluation_folder(suite)), hard.DT_PAIRS + hard.ALGO_PAIRS
     rows = [r | {"suite": suite} for r in hard.run_stats(runs, pairs)]

@@ -23,7 +23,7 @@ import argparse
 import json
 from pathlib import Path
 
-from skytwin.experiments.fig_card import evaluation_folder, load_runs
+from skytwin.experiments.fig_card import ORACLE, evaluation_folder, load_runs
 from skytwin.experiments.hard import run_table
 from skytwin.methods import METHODS, models_dir, paired, yardstick
 
@@ -53,12 +53,14 @@ def pairs() -> tuple[tuple[str, str], ...]:
 
 
 def study_runs(paper: Path | None = None, study: Path | None = None) -> dict:
-    """method -> runs: the study's learners from ``study``, the rest (the oracle, the
-    yardsticks) from the paper's folder; learners without study runs are left out."""
-    runs = load_runs(paper or evaluation_folder("paper"))
+    """method -> runs of the study: its learners from ``study`` (those without study runs
+    left out), the oracle and the yardsticks of :func:`pairs` from the paper's folder."""
+    shipped = load_runs(paper or evaluation_folder("paper"))
     found = load_runs(study or study_folder())
-    keep = {m: r for m, r in runs.items() if m not in STUDY}
-    return keep | {m: found[m] for m in STUDY if m in found}
+    others = {ORACLE} | {b for _, b in pairs() if b not in STUDY}
+    return {m: r for m, r in shipped.items() if m in others} | {
+        m: found[m] for m in STUDY if m in found
+    }
 
 
 def record_lines(models: Path | None = None) -> list[str]:
@@ -81,9 +83,7 @@ def blocks() -> dict[str, str]:
     runs = study_runs()
     if not any(m in runs for m in STUDY):
         return {}
-    selected = {m: r for m, r in runs.items() if m in STUDY or m == "planner-oracle"
-                or m in {b for _, b in pairs()}}  # fmt: skip
-    return {"study-runs": "\n".join(run_table(selected, pairs())),
+    return {"study-runs": "\n".join(run_table(runs, pairs())),
             "study-records": "\n".join(record_lines())}  # fmt: skip
 
 
