@@ -68,12 +68,8 @@ def _panel(ax, rows: list[dict], labels: list[str]) -> None:
 
 def plot(results: list[dict], out: str | Path | None = None) -> Path:
     """Two panels: IQM per method, P(A > B) per pair (each with its interval)."""
-    import matplotlib
+    from skytwin.experiments.plotting import plt, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    path = out_dir(out) / f"{NAME}.png"
     methods = [r for r in results if r["kind"] == "method"]
     pairs = [r for r in results if r["kind"] == "pair"]
     height = 0.42 * max(len(methods), len(pairs)) + 1.8
@@ -88,6 +84,4 @@ def plot(results: list[dict], out: str | Path | None = None) -> Path:
     suite = results[0]["suite"] if results else "?"
     fig.suptitle(f"Suite {suite}: methods over training runs (95 % bootstrap intervals)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, out_dir(out) / f"{NAME}.png")
