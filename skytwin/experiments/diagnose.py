@@ -205,15 +205,35 @@ def crashes(name: str, indices: range, cfg: Config | None = None) -> dict:
 
 
 def main(argv: list[str]) -> None:
-    """The command lines of the module docstring."""
-    if argv and argv[0] == "crashes":
+    """The command lines of the module docstring; bad input (an unknown method, a missing
+    policy file, a bad count or range) is one line on stderr and exit code 2."""
+    try:
+        _main(argv)
+    except ValueError as err:  # MethodError, ConfigError and the counts are ValueErrors
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def _count(text: str) -> int:
+    """The N of the command line: a positive integer."""
+    if not text.isdigit() or int(text) < 1:
+        raise ValueError(f"N (cities to fly) must be a positive integer, got {text!r}")
+    return int(text)
+
+
+def _main(argv: list[str]) -> None:
+    usage = "usage: diagnose METHOD [N [POLICY]] | crashes METHOD A:B [section.field=value ...]"
+    crash = bool(argv) and argv[0] == "crashes"
+    if not argv or (crash and len(argv) < 3) or (not crash and len(argv) > 3):
+        raise ValueError(usage)
+    if crash:
         from skytwin.config import load_config, parse_overrides
         from skytwin.evaluate import parse_seeds
 
         cfg = load_config(None, parse_overrides(argv[3:]))
-        print(json.dumps(crashes(argv[1], parse_seeds(argv[2]), cfg)))
+        print(json.dumps(crashes(argv[1], parse_seeds(argv[2], "A:B"), cfg)))
         return
-    n = int(argv[1]) if len(argv) > 1 else 10
+    n = _count(argv[1]) if len(argv) > 1 else 10
     print(json.dumps(diagnose(argv[0], n, policy_path=argv[2] if len(argv) > 2 else None)))
 
 
