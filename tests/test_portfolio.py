@@ -67,7 +67,7 @@ def test_serving_on_the_move_keeps_the_served_gu_in_its_cone():
     for _ in range(200):
         user = np.r_[rng.uniform(0, 1000, 2), 0.0]
         aim = np.r_[rng.uniform(0, 1000, 2), rng.uniform(20, 140)]
-        kept = rule._inside_cone(aim, user, cfg)
+        kept = rule._inside_cone(aim, user, cfg, 5.0)
         assert kept[2] == aim[2]
         if np.linalg.norm(aim - user) <= aim[2] * reach - 5.0:
             assert np.array_equal(kept, aim)  # already inside: unchanged
@@ -129,3 +129,34 @@ def test_where_the_episode_departs_from_the_look_ahead_the_own_plan_flies_on():
         obs, _, terminated, truncated, info = env.step(policy.act(obs, env))
         done = terminated or truncated
     assert policy.live is not None and info["completed"]
+
+
+def test_the_reference_flies_every_shipped_learned_policy_as_a_candidate():
+    """Dense city 20: dt-ddpg-map-narrow took 45 slots where the reference's rules took 46
+    (issue 35); flown as a candidate (the same twin shield), it is the method as it flies."""
+    cfg = Config().override({"city.obstacle_ratio": 0.1})  # the dense evaluations' city
+    seed = heldout_seed(cfg, 20)
+    scene = scene_from_seed(cfg, seed)
+    theirs, _, _ = _flown("dt-ddpg-map-narrow", cfg, scene, seed)
+    ref, _, policy = _flown("planner-oracle", cfg, scene, seed)
+    assert theirs["completed"] and ref["completed"] and ref["slots"] <= theirs["slots"]
+    env = make_env(get_method("planner-oracle"), cfg)
+    env.reset(seed=seed, options={"scene": scene})
+    cand = next(c for c in policy.candidates(env.unwrapped.sim) if c.label == "dt-ddpg-map-narrow")
+    assert fly_candidate(cand, env).slots == theirs["slots"]
+
+
+def test_an_env_starts_on_a_given_simulator_only_at_its_first_slot():
+    cfg, scene, seed = _city("paper", 2)
+    env = make_env(get_method("planner-oracle"), cfg)
+    env.reset(seed=seed, options={"scene": scene})
+    sim = env.unwrapped.sim
+    other = make_env(get_method("scripted"), cfg)
+    fork = sim.fork()
+    obs, _ = other.reset(options={"simulator": fork})
+    assert other.unwrapped.sim is fork and obs.shape == other.observation_space.shape
+    fork.step(np.array([1.0, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="slot 0"):
+        other.reset(options={"simulator": fork})
+    with pytest.raises(ValueError, match="alone"):
+        other.reset(options={"simulator": sim.fork(), "scene": scene})

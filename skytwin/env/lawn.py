@@ -227,10 +227,24 @@ class LawnEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start a mission on a fresh scene (or ``options["scene"]``); see the class doc."""
+        """Start a mission on a fresh scene (or ``options["scene"]``); see the class doc.
+
+        ``options["simulator"]`` (alone): start on that simulator, a fork of another
+        episode at its slot 0 (:meth:`Simulator.fork`; the clairvoyant reference flies
+        its candidates so), instead of building one.
+        """
         super().reset(seed=seed)
-        scene, schedule = self._episode(options or {})
-        self.sim = Simulator(self.cfg, scene, schedule, self.shield, self.np_random)
+        options = dict(options or {})
+        sim = options.pop("simulator", None)
+        if sim is None:
+            scene, schedule = self._episode(options)
+            sim = Simulator(self.cfg, scene, schedule, self.shield, self.np_random)
+        elif options or not isinstance(sim, Simulator) or sim.t != 0:
+            raise ValueError(
+                "options['simulator'] must be a Simulator at slot 0, given alone; got "
+                f"{type(sim).__name__} with {sorted(options)}"
+            )
+        self.sim, scene = sim, sim.scene
         tallest_m = float(scene.box_max_m[:, 2].max(initial=0.0))
         self._builder.reset(scene.users_m, self.sim.schedule, tallest_m)
         self._return = 0.0

@@ -11,7 +11,10 @@ keeps flying while the data flows saves those slots. This rule flies at the ceil
   buildings) averts that step;
 - once it is inside: full speed towards the next GU of the schedule, the step's end
   pulled back so that the target stays ``margin_m`` inside the cone (it keeps being
-  served while the UAV moves on).
+  served while the UAV moves on). With ``close_in_m`` > 0 that margin grows by
+  ``close_in_m`` every slot the same target stays unserved inside the cone, so a UAV
+  whose link at the cone's edge is weak (far, or behind a building) closes in on the
+  point above the target instead of waiting at the edge.
 
 Every move is the longest safe prefix under :class:`~skytwin.planning.guard.Guard` in the
 env's shield view (or, where none is left, its escape step in another heading). It is
@@ -39,18 +42,25 @@ class OnTheMovePolicy:
 
     Args:
         margin_m: how far inside the cone the served GU is kept while moving on [m].
+        close_in_m: how much that margin grows each slot the same GU stays unserved
+            inside the cone [m] (0: it never grows).
     """
 
     name = "on-the-move"
 
-    def __init__(self, margin_m: float = 5.0) -> None:
+    def __init__(self, margin_m: float = 5.0, close_in_m: float = 0.0) -> None:
+        if margin_m < 0 or close_in_m < 0:
+            raise ValueError(f"margin_m and close_in_m must be >= 0, got {margin_m}, {close_in_m}")
         self.margin_m = margin_m
+        self.close_in_m = close_in_m
+        self._serving = (-1, 0)  # (the GU served inside its cone, slots so far)
 
     def reset(self, env: Any) -> None:
         """Build the guard in the env's shield view, and the strict one for the climb."""
         sim = env.unwrapped.sim
         self.guard = Guard(sim.cfg, sim.shield_mode)
         self.strict = Guard(sim.cfg, "strict")
+        self._serving = (-1, 0)
 
     def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
         """The guarded action towards this slot's aim point (``obs`` is not read).
@@ -77,12 +87,17 @@ class OnTheMovePolicy:
             goal = detour_point_m(sim, users[k], cfg)
             aim = self._toward(pos, np.array([goal[0], goal[1], cruise]), cfg)
             return self._climb_if_blind(sim, pos, aim, cruise, cfg)
+        slots = self._serving[1] + 1 if self._serving[0] == k else 0
+        self._serving = (k, slots)
+        margin_m = self.margin_m + self.close_in_m * slots
         rest = [j for j in sim.schedule if not sim.served[j] and j != k]
         if not rest:
-            return pos
+            if self.close_in_m == 0:
+                return pos
+            rest = [k]  # the last GU: close in on the point above it
         nxt = users[rest[0]]
         aim = self._toward(pos, np.array([nxt[0], nxt[1], cruise]), cfg)
-        return self._inside_cone(aim, users[k], cfg)
+        return self._inside_cone(aim, users[k], cfg, margin_m)
 
     def _climb_if_blind(self, sim: Any, pos, aim, cruise: float, cfg: Any) -> np.ndarray:
         """``aim``, or straight up below the cruise altitude where the strict view averts it.
@@ -101,9 +116,10 @@ class OnTheMovePolicy:
         n = float(np.linalg.norm(d))
         return pos + d * min(1.0, step_m / n) if n > 0 else pos
 
-    def _inside_cone(self, aim: np.ndarray, user: np.ndarray, cfg: Any) -> np.ndarray:
+    @staticmethod
+    def _inside_cone(aim: np.ndarray, user: np.ndarray, cfg: Any, margin_m: float) -> np.ndarray:
         """``aim`` moved horizontally towards ``user`` until it lies ``margin_m`` in its cone."""
-        reach = aim[2] / math.cos(cfg.radio.beta_com_rad) - self.margin_m
+        reach = aim[2] / math.cos(cfg.radio.beta_com_rad) - margin_m
         r_h = math.sqrt(max(reach * reach - (aim[2] - user[2]) ** 2, 0.0))
         h = aim[:2] - user[:2]
         n = float(np.linalg.norm(h))

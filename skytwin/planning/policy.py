@@ -35,9 +35,10 @@ class OraclePlanner:
     """The clairvoyant reference (``planner-oracle``): see :mod:`skytwin.planning.portfolio`.
 
     It reads the true city and, before the first slot, flies every candidate of its
-    portfolio (its own plan, :class:`OwnPlan`, serving on the move and each scripted
-    method, with and without the whole city in the twin) to the end on copies of the
-    episode's simulator; then it commands the completed flight of fewest slots.
+    portfolio (its own plan, :class:`OwnPlan`, serving on the move, the replanners and
+    each scripted method, with and without the whole city in the twin) to the end on
+    copies of the episode's simulator; then it commands the completed flight of fewest
+    slots.
 
     Args:
         cfg: the configuration (the env's).
@@ -58,7 +59,8 @@ class OraclePlanner:
     def candidates(self, sim: Any) -> list[Candidate]:
         """The portfolio for ``sim``'s episode (full-map versions with noise-free sensing)."""
         exact = sim.cfg.sensing.model == "none"
-        return portfolio(lambda: OwnPlan(self.cfg, **self.plan_kwargs), sim.shield_mode, exact)
+        plan = lambda: OwnPlan(self.cfg, **self.plan_kwargs)  # noqa: E731
+        return portfolio(plan, sim.shield_mode, exact, self.cfg, learned=True)
 
     def reset(self, env: Any) -> None:
         """Choose the flight: every candidate flown ahead on copies of the episode."""

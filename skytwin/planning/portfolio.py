@@ -8,12 +8,19 @@ state, so the same fading and echoes), keeps the completed one (every GU served,
 crash) of fewest slots, then commands exactly that flight on the real episode.
 
 The candidates (:func:`portfolio`): the oracle's own plan (:mod:`skytwin.planning.oracle`),
-serving on the move at the ceiling (:mod:`skytwin.planning.onthemove`), and every
-scripted method of :mod:`skytwin.methods` (the fixed actions and the glide rules), each
-in its own env (frame, state, substitution, band rule). All but the own plan are flown
-twice: as they fly (the twin starts empty; for a scripted method the reference then
+serving on the move at the ceiling (:mod:`skytwin.planning.onthemove`; also closing in
+on a GU it serves slowly), the replanners ``planner-twin`` and ``planner-free`` (they fly
+the twin as sensed, so under noisy sensing too the reference flies what they fly), and
+every scripted method of :mod:`skytwin.methods` (the fixed actions and the glide rules),
+and every learned method's shipped policy (:func:`shipped_policies`), each in its own env
+(frame, state, substitution, band rule) with the reference's shield mode. The rules are
+flown twice: as they fly (the twin starts empty; for a scripted method the reference then
 matches it exactly) and with the twin holding the whole true city from the first slot
-(the full-knowledge version; noise-free sensing only).
+(the full-knowledge version; noise-free sensing only); the replanners and the learned
+policies once, as they fly. So the reference is the best flight known for the city: a
+method ships a policy that beats it only until the reference is evaluated again (the
+test ``tests/test_unbeaten.py`` holds the committed evaluations to that), and from a
+wheel without ``models/`` the learned candidates are absent.
 
 Replay. A candidate's flight is recorded as what reached its simulator each slot (the
 action after its wrappers, whether the band clamped it or the shield cancelled it) and
@@ -93,29 +100,103 @@ class Flight:
         return len(self.actions)
 
 
-def portfolio(plan: Callable[[], Policy], shield: str, full_map: bool = True) -> list[Candidate]:
+CLOSE_IN_M = 10.0
+"""The on-the-move candidate that closes in: its margin grows this much a slot [m]."""
+
+REPLANNERS = ("planner-twin", "planner-free")
+"""The replanning methods flown as candidates (as they fly: on the twin as sensed)."""
+
+
+def portfolio(
+    plan: Callable[[], Policy],
+    shield: str,
+    full_map: bool = True,
+    cfg: Any = None,
+    learned: bool = False,
+) -> list[Candidate]:
     """The reference's candidates: its own plan first, serving on the move, every scripted method.
 
     Args:
         plan: a fresh policy flying the oracle's own plan.
         shield: the reference env's shield mode (every candidate flies in it).
-        full_map: add each scripted method's full-map version (noise-free sensing only).
+        full_map: add each rule's full-map version (noise-free sensing only).
+        cfg: the configuration the replanners plan with (None: no replanner candidates).
+        learned: add every learned method's shipped policy (:func:`shipped_policies`;
+            needs ``cfg``).
     """
     own = _in_mode(METHODS["planner-oracle"], shield)
-    out = [Candidate("plan", own, plan), Candidate("on-the-move", own, OnTheMovePolicy)]
-    if full_map:
-        out.append(Candidate("on-the-move+map", own, OnTheMovePolicy, full_map=True))
+    out = [Candidate("plan", own, plan)]
+    rules = {
+        "on-the-move": OnTheMovePolicy,
+        "on-the-move-close": lambda: OnTheMovePolicy(close_in_m=CLOSE_IN_M),
+    }
+    for label, rule in rules.items():
+        out.append(Candidate(label, own, rule))
+        if full_map:
+            out.append(Candidate(f"{label}+map", own, rule, full_map=True))
+    if cfg is not None:
+        out += [Candidate(name, own, _planner_maker(name, cfg)) for name in REPLANNERS]
     for name in SCRIPTED:
         method = _in_mode(METHODS[name], shield)
         rule = _policy_maker(method)
         out.append(Candidate(name, method, rule))
         if full_map:
             out.append(Candidate(f"{name}+map", method, rule, full_map=True))
+    if learned and cfg is not None:
+        out += [
+            Candidate(name, _in_mode(METHODS[name], shield), _shared(policy))
+            for name, policy in shipped_policies(cfg).items()
+        ]
     return out
+
+
+_SHIPPED: dict[tuple, dict[str, Policy]] = {}
+"""Loaded shipped policies by (models folder, trained area): each is loaded once a process."""
+
+
+def shipped_policies(cfg: Any) -> dict[str, Policy]:
+    """Every learned method's shipped default policy (``models/<name>.pt``) that flies ``cfg``.
+
+    A method without a shipped file, or whose policy was trained on another area, is left
+    out (from a wheel without ``models/`` there are none). The policies are deterministic
+    and memoryless, so one loaded copy serves every flight.
+    """
+    import warnings
+
+    from skytwin.methods import LEARNED, MODELS_DIR, MethodError
+
+    key = (str(MODELS_DIR), repr(cfg.area))
+    if key not in _SHIPPED:
+        found = {}
+        for name in LEARNED:
+            method = METHODS[name]
+            if not method.default_policy_path.exists():
+                continue
+            try:
+                with warnings.catch_warnings():  # other dynamics: it flies all the same
+                    warnings.simplefilter("ignore")
+                    found[name] = load_policy(method, cfg)
+            except MethodError:
+                continue
+        _SHIPPED[key] = found
+    return _SHIPPED[key]
+
+
+def _shared(policy: Policy) -> Callable[[], Policy]:
+    return lambda: policy
 
 
 def _in_mode(method: Method, shield: str) -> Method:
     return dataclasses.replace(method, shield=shield)
+
+
+def _planner_maker(name: str, cfg: Any) -> Callable[[], Policy]:
+    def make() -> Policy:
+        from skytwin.planning.policy import make_planner  # policy imports this module
+
+        return make_planner(name, cfg)
+
+    return make
 
 
 def _policy_maker(method: Method) -> Callable[[], Policy]:
@@ -159,23 +240,25 @@ def fly_candidate(cand: Candidate, env: Any, cap: int | None = None) -> Flight:
         twin = fork.twin
         full = np.ones(twin.known.shape, dtype=bool)
         twin.reveal((slice(0, full.shape[0]), slice(0, full.shape[1])), full)
-    own = _env_on(cand.method, ref.cfg, fork)
+    own, obs = _env_on(cand.method, ref.cfg, fork)
     policy = cand.make_policy()
     policy.reset(own)
-    return _fly(cand.label, own, policy.act, cap)
+    return _fly(cand.label, own, obs, policy.act, cap)
 
 
 def replay(flight: Flight, env: Any, sim: Any) -> Flight:
     """``flight`` flown in the reference's env on a fresh copy of ``sim`` (module docstring)."""
     fork = sim.fork()
-    own = _env_on(_in_mode(METHODS["planner-oracle"], sim.shield_mode), env.unwrapped.cfg, fork)
+    own, obs = _env_on(
+        _in_mode(METHODS["planner-oracle"], sim.shield_mode), env.unwrapped.cfg, fork
+    )
     slot = iter(range(flight.slots))
 
     def act(_obs: Any, _env: Any) -> np.ndarray:
         i = next(slot, None)
         return _hover() if i is None else _replay_action(flight, i, fork)
 
-    return _fly(flight.label, own, act, flight.slots)
+    return _fly(flight.label, own, obs, act, flight.slots)
 
 
 def _replay_action(flight: Flight, i: int, sim: Any) -> np.ndarray:
@@ -196,21 +279,19 @@ def _hover() -> np.ndarray:
     return np.array([-1.0, 0.0, 0.0])
 
 
-def _env_on(method: Method, cfg: Any, sim: Any) -> Any:
-    """``method``'s env on config ``cfg``, reset on ``sim``'s episode, flying ``sim`` itself.
+def _env_on(method: Method, cfg: Any, sim: Any) -> tuple[Any, Any]:
+    """``method``'s env on config ``cfg`` started on ``sim`` itself, and its first observation.
 
-    The env's own reset runs first (its wrappers start their episode), then ``sim``
-    replaces the simulator it built; the candidates read the simulator, not the first
-    observation.
+    ``sim`` is a fork at slot 0; the env and its wrappers start their episode on it
+    (``reset(options={"simulator": sim})``), so the first observation is the episode's.
     """
     env = make_env(method, cfg)
-    env.reset(seed=0, options={"scene": sim.scene, "schedule": sim.schedule})
-    env.unwrapped.sim = sim
-    return env
+    obs, _ = env.reset(options={"simulator": sim})
+    return env, obs
 
 
-def _fly(label: str, env: Any, act: Callable, cap: int | None) -> Flight:
-    """Fly ``act`` in ``env`` to the episode's end or ``cap`` slots, recording the slots.
+def _fly(label: str, env: Any, obs: Any, act: Callable, cap: int | None) -> Flight:
+    """Fly ``act`` in ``env`` from observation ``obs`` to the end or ``cap`` slots, recording.
 
     What is recorded is what reached the simulator (the action after every wrapper).
     """
@@ -227,7 +308,7 @@ def _fly(label: str, env: Any, act: Callable, cap: int | None) -> Flight:
         return out
 
     sim.step = recorded
-    obs, done, cut = None, False, False
+    done, cut = False, False
     while not done:
         if cap is not None and sim.t >= cap:
             cut = True
