@@ -2,7 +2,7 @@
 
 For the paper's state (``dt-td3``: (2, 100, 100) maps, twin shield) and the ego state
 (``dt-td3-ego``: the 240-entry vector, target frame), at N = 1, 8, 64, 256, one thread:
-env steps a second of ``skytwin.methods.make_vec_env`` (``LawnVectorEnv``; its
+env steps a second of ``skytwin.env.factory.make_vec_env`` (``LawnVectorEnv``; its
 observations copied, as ``SyncVectorEnv`` does, and not copied, ``copy=False``) and of
 N ``make_env`` envs stepped one after the other, uniform random actions, the paper's
 config. Each point runs ``--slots`` steps of every mission (520 by default: every
@@ -29,7 +29,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from skytwin.config import Config  # noqa: E402
-from skytwin.methods import get_method, make_env, make_vec_env  # noqa: E402
+from skytwin.env.factory import make_env, make_vec_env  # noqa: E402
+from skytwin.methods import get_method  # noqa: E402
 
 STATES = {"maps": "dt-td3", "ego": "dt-td3-ego"}
 

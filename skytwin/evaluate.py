@@ -33,9 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
+from skytwin.agents.policies import load_policy
 from skytwin.config import Config, from_dict, to_dict
+from skytwin.env.factory import make_env
 from skytwin.env.lawn import scenario_config as scenario_config  # re-export
-from skytwin.methods import Method, get_method, load_policy, make_env
+from skytwin.methods import Method, get_method
 from skytwin.paths import portable
 from skytwin.rollout import EXTRA_COUNTS, SENSING_KEYS, fly
 from skytwin.seeds import EVALUATION_SEED_BASE, split_base

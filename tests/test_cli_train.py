@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from skytwin.agents.policies import load_agent_policy
 from skytwin.jobs.cli import app
-from skytwin.methods import load_agent_policy
 
 RUNNER = CliRunner()
 SHORT = "[slot]\nmax_slots = 20\n"

@@ -13,7 +13,8 @@ from skytwin.env.ego_state import (
     ego_vector,
     local_window,
 )
-from skytwin.methods import get_method, make_env
+from skytwin.env.factory import make_env
+from skytwin.methods import get_method
 from skytwin.world.kinematics import action_to_command
 
 

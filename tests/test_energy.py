@@ -134,7 +134,9 @@ def test_a_hover_of_t_seconds_costs_hover_power_times_t(comm_w):
 
 
 def test_bits_per_joule_of_a_completed_mission_is_all_the_demand_over_the_energy():
-    from skytwin.methods import get_method, load_policy, make_env
+    from skytwin.agents.policies import load_policy
+    from skytwin.env.factory import make_env
+    from skytwin.methods import get_method
     from skytwin.rollout import fly
 
     cfg = Config()
@@ -282,7 +284,9 @@ def test_flight_csv_and_metrics_json_carry_the_energy(tmp_path):
 
 
 def test_endurance_is_regulated_heavy_with_a_battery_that_ends_the_long_missions():
-    from skytwin.methods import get_method, load_policy, make_env
+    from skytwin.agents.policies import load_policy
+    from skytwin.env.factory import make_env
+    from skytwin.methods import get_method
     from skytwin.rollout import fly
     from skytwin.seeds import split_base
     from skytwin.suites import suite_config

@@ -85,7 +85,7 @@ def test_aggregate_by_hand():
 def tiny_policy(tmp_path_factory):
     """An untrained ego policy file (fast to fly), written by save_policy."""
     from skytwin.agents.td3 import TD3Agent
-    from skytwin.methods import make_env
+    from skytwin.env.factory import make_env
 
     env = make_env(get_method("dt-td3-ego"), Config())
     agent = TD3Agent(env.observation_space, env.action_space, preset="mlp", seed=3)
@@ -124,7 +124,7 @@ def test_evaluate_errors(tmp_path, tiny_policy):
 
 
 def test_policy_file_round_trip(tiny_policy):
-    from skytwin.methods import load_agent_policy
+    from skytwin.agents.policies import load_agent_policy
 
     a = load_agent_policy(tiny_policy)
     b = load_agent_policy(tiny_policy)
@@ -138,8 +138,9 @@ def test_policy_file_round_trip(tiny_policy):
 def test_a_policy_file_flies_only_as_the_method_it_records(tmp_path):
     """dt-td3-ego and td3-ego fly the same observation shapes: only the record tells them
     apart, so another method's file must be refused, not flown under the wrong name."""
+    from skytwin.agents.policies import load_policy
     from skytwin.agents.td3 import TD3Agent
-    from skytwin.methods import load_policy, make_env
+    from skytwin.env.factory import make_env
 
     env = make_env(get_method("dt-td3-ego"), Config())
     agent = TD3Agent(env.observation_space, env.action_space, preset="mlp", seed=3)

@@ -16,7 +16,8 @@ CFG = Config().override({"slot.max_slots": 60})
 def policies(tmp_path_factory):
     from skytwin.agents import save_policy
     from skytwin.agents.td3 import TD3Agent
-    from skytwin.methods import get_method, make_env
+    from skytwin.env.factory import make_env
+    from skytwin.methods import get_method
 
     folder = tmp_path_factory.mktemp("models")
     env = make_env(get_method("dt-td3"), CFG)

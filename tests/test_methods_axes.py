@@ -4,10 +4,12 @@ import math
 
 import numpy as np
 
+from skytwin.agents.policies import ConstantPolicy, load_policy
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.env.frame import TargetFrame, absolute_action
 from skytwin.env.substitute import SafeSubstitution
-from skytwin.methods import METHODS, SCRIPTED, ConstantPolicy, load_policy, make_env, yardstick
+from skytwin.methods import METHODS, SCRIPTED, yardstick
 from skytwin.rollout import fly
 from skytwin.world.city import scene_from_seed
 

@@ -9,8 +9,9 @@ from PIL import Image
 
 from skytwin.agents import save_policy
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.jobs.mission import MISSION_SEED_BASE, run_mission, summary_line
-from skytwin.methods import MethodError, get_method, make_env
+from skytwin.methods import MethodError, get_method
 
 FILES = (
     "trajectory_2d.png", "trajectory_3d.png", "twin_map.png", "metrics.json", "flight.csv",
@@ -87,8 +88,8 @@ def test_mission_errors(tmp_path):
 def test_the_pictures_draw_each_slots_served_state():
     """served_at(frame) grows from none to the final served set; the recorder's slots
     agree with the simulator's service log, slot by slot."""
+    from skytwin.agents.policies import load_policy
     from skytwin.jobs.mission import mission_record
-    from skytwin.methods import load_policy
     from skytwin.replay import Recorder
     from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed

@@ -44,7 +44,9 @@ def test_a_perfect_sensor_builds_exactly_todays_twin():
 
 
 def test_a_perfect_sensor_flies_every_mission_as_the_perfect_twin():
-    from skytwin.methods import get_method, load_policy, make_env, with_shield
+    from skytwin.agents.policies import load_policy
+    from skytwin.env.factory import make_env
+    from skytwin.methods import get_method, with_shield
     from skytwin.rollout import SENSING_KEYS, fly
 
     cases = (("scripted-ego-safe", "twin"), ("scripted-ego-safe", "strict"), ("planner-free", None))

@@ -329,7 +329,9 @@ def test_planner_free_under_noise_replans_far_less_for_the_same_missions(monkeyp
     every new cell (the old rule, ``planner-twin``'s) against replanning on news that
     meets the plan, on the same city and echoes: at most half the plans, both missions
     completed without a crash, mission times within 10 %."""
-    from skytwin.methods import get_method, load_policy, make_env
+    from skytwin.agents.policies import load_policy
+    from skytwin.env.factory import make_env
+    from skytwin.methods import get_method
     from skytwin.planning.freespace import FreeSpaceReplanner
     from skytwin.planning.twin import TwinReplanner
     from skytwin.rollout import fly

@@ -8,9 +8,11 @@ chose; a simulator's fork flown with the same actions ends where the original do
 import numpy as np
 import pytest
 
+from skytwin.agents.policies import load_policy
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.evaluate import heldout_seed
-from skytwin.methods import SCRIPTED, get_method, load_policy, make_env
+from skytwin.methods import SCRIPTED, get_method
 from skytwin.planning.onthemove import OnTheMovePolicy
 from skytwin.planning.policy import OwnPlan
 from skytwin.planning.portfolio import fly_candidate, portfolio, replay

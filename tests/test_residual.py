@@ -5,15 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from skytwin.agents.policies import ConstantPolicy, load_policy, rule_policy, teacher_policy
 from skytwin.config import Config
-from skytwin.methods import (
-    ConstantPolicy,
-    get_method,
-    load_policy,
-    make_env,
-    rule_policy,
-    teacher_policy,
-)
+from skytwin.env.factory import make_env
+from skytwin.methods import get_method
 from skytwin.rollout import fly
 from skytwin.world.city import scene_from_seed
 

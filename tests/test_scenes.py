@@ -10,9 +10,10 @@ import pytest
 import shapely
 from shapely.geometry import LineString, Point
 
+from skytwin.agents.policies import load_policy
 from skytwin.config import Config
 from skytwin.evaluate import HELDOUT_SEED_BASE, evaluate, evaluate_files
-from skytwin.methods import MethodError, get_method, load_policy
+from skytwin.methods import MethodError, get_method
 from skytwin.planning.paths import merge_cells
 from skytwin.scenes.file import (
     SceneFileError,

@@ -3,8 +3,9 @@
 import numpy as np
 
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.env.substitute import candidate_actions
-from skytwin.methods import get_method, make_env
+from skytwin.methods import get_method
 from skytwin.world.kinematics import action_to_command
 
 

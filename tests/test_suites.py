@@ -10,6 +10,7 @@ import pytest
 
 import skytwin.env  # noqa: F401  (registers skytwin/Lawn-v0)
 from skytwin.config import Config, ConfigError
+from skytwin.env.factory import make_env
 from skytwin.env.progress_reward import (
     APPROACH_WEIGHT,
     BLOCKED_COST,
@@ -18,7 +19,7 @@ from skytwin.env.progress_reward import (
     progress_reward,
 )
 from skytwin.evaluate import heldout_seed
-from skytwin.methods import get_method, make_env
+from skytwin.methods import get_method
 from skytwin.seeds import BLOCK_SIZE, SPLIT_SIZE, split_base
 from skytwin.suites import SuiteError, load_suite, suite_config, suite_names
 from skytwin.world.city import scene_from_seed

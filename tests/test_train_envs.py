@@ -18,9 +18,10 @@ from gymnasium.vector import VectorWrapper
 
 from skytwin.agents import TD3Agent
 from skytwin.config import Config, TD3Config
+from skytwin.env.factory import make_env, make_vec_env
 from skytwin.learning.loop import Learner, updates_due
 from skytwin.learning.method_run import RunSpec, train_method
-from skytwin.methods import get_method, make_env, make_vec_env
+from skytwin.methods import get_method
 
 N = 4
 

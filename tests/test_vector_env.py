@@ -1,8 +1,8 @@
 """The batched env (skytwin.env.vector) flies the single envs' transitions, N at a time.
 
-For each covered state, shield and wrapper axis, N single envs (``methods.make_env``,
+For each covered state, shield and wrapper axis, N single envs (``factory.make_env``,
 stepped by Gymnasium's ``SyncVectorEnv`` in its next-step autoreset mode) and the
-batched env (``methods.make_vec_env``), seeded alike and given the same actions, return
+batched env (``factory.make_vec_env``), seeded alike and given the same actions, return
 the same transitions through several resets: discrete fields (terminated, truncated,
 every int and bool info field and every mask) exactly, floats (observations, rewards,
 float info fields) within ``ATOL`` (the batched world takes sqrt(dx^2 + dy^2 + dz^2)
@@ -17,8 +17,9 @@ import pytest
 
 import skytwin  # noqa: F401  (registers skytwin/Lawn-v0)
 from skytwin.config import Config
+from skytwin.env.factory import make_env, make_vec_env
 from skytwin.env.vector import LawnVectorEnv
-from skytwin.methods import METHODS, get_method, make_env, make_vec_env, with_shield
+from skytwin.methods import METHODS, get_method, with_shield
 from skytwin.suites import suite_config
 
 ATOL = 1e-6

@@ -94,7 +94,7 @@ POLICY_KIND = "skytwin.Policy"
 def save_policy(agent: Any, path: str | Path, meta: dict) -> Path:
     """Write the deployable part of a trained agent: its actor weights and ``meta``.
 
-    ``skytwin.methods.load_agent_policy`` flies the file.
+    ``skytwin.agents.policies.load_agent_policy`` flies the file.
 
     Args:
         agent: a ``skytwin.agents.td3.TD3Agent``.

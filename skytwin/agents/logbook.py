@@ -9,8 +9,8 @@ A run folder (``skytwin.learning.loop.train`` on any env,
     ``eval.csv``: one row per evaluation (the episode it followed, its numbers);
     ``tb/``: TensorBoard scalars, tagged ``train/*`` and ``eval/*`` as the CSVs;
     ``checkpoint.pt``: the whole run state, written atomically;
-    ``policy.pt``: the trained actor (``TD3Agent.save_policy``; ``skytwin.methods.
-        load_agent_policy`` flies it);
+    ``policy.pt``: the trained actor (``TD3Agent.save_policy``; ``skytwin.agents.
+        policies.load_agent_policy`` flies it);
     ``.lock``: while a training runs, its process id (:class:`RunLock`): a second
         training into the same folder refuses instead of interleaving the files.
 

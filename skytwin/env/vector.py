@@ -1,9 +1,9 @@
 """N missions stepped together: the vector entry point of ``skytwin/Lawn-v0``.
 
 ``gymnasium.make_vec("skytwin/Lawn-v0", num_envs=N, vectorization_mode="vector_entry_point",
-shield=..., state=...)`` (or ``skytwin.methods.make_vec_env(method, cfg, N)``, by method
+shield=..., state=...)`` (or ``skytwin.env.factory.make_vec_env(method, cfg, N)``, by method
 name like ``make_env``) returns a :class:`LawnVectorEnv`: the env that
-``skytwin.methods.make_env`` builds for a method (the world, the state, the frame, the
+``skytwin.env.factory.make_env`` builds for a method (the world, the state, the frame, the
 substituting shield, the reward), for N cities at once. The hot path works on arrays over
 the batch (:mod:`skytwin.env.batch_world`, :mod:`skytwin.env.batch_state`,
 :mod:`skytwin.env.batch_reward`); only a reset (a new city and its schedule) and the
@@ -65,7 +65,7 @@ EGO_PARTS = {
     "ego-near": (True, True, False),
     "ego-seen": (True, True, True),
 }
-"""The ego states' parts (link, near, seen), as ``skytwin.methods.make_env`` wraps them."""
+"""The ego states' parts (link, near, seen), as ``skytwin.env.factory.make_env`` wraps them."""
 
 STATES = ("maps", *EGO_PARTS)
 """The states the batched env draws."""
@@ -82,7 +82,7 @@ def check_axes(state: str, frame: str | None, reward: str, residual: str | None)
     if residual is not None:
         raise ValueError(
             f"residual = {residual!r}: residual actions are not batched yet (the rule is a"
-            " per-mission Python policy); fly them with skytwin.methods.make_env"
+            " per-mission Python policy); fly them with skytwin.env.factory.make_env"
         )
     if state not in STATES:
         raise ValueError(f"state = {state!r} is not batched; batched states: {', '.join(STATES)}")

@@ -416,7 +416,9 @@ def number(text: str | None) -> float:
 
 def showcase_flyer(cfg: Config, budget: Budget) -> tuple[Any, Any, Config]:
     """(env, policy, cfg) of ``budget.showcase``."""
-    from skytwin.methods import get_method, load_policy, make_env
+    from skytwin.agents.policies import load_policy
+    from skytwin.env.factory import make_env
+    from skytwin.methods import get_method
 
     one_thread()
     method = get_method(budget.showcase)

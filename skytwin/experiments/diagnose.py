@@ -25,9 +25,11 @@ from collections import Counter
 
 import numpy as np
 
+from skytwin.agents.policies import load_policy
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.evaluate import heldout_seed
-from skytwin.methods import get_method, load_policy, make_env
+from skytwin.methods import get_method
 from skytwin.world.city import scene_from_seed
 
 

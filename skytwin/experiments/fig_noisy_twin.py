@@ -103,8 +103,9 @@ def _row(p_d: float, p_fa: float, mode: str, method: str, rows: list[dict]) -> d
 
 def _slot_quality(cfg: Config, method, budget: Budget) -> list[dict]:
     """Precision and recall of the twin after every slot, over a few cities (default)."""
+    from skytwin.agents.policies import load_policy
+    from skytwin.env.factory import make_env
     from skytwin.evaluate import heldout_seed
-    from skytwin.methods import load_policy, make_env
     from skytwin.rollout import fly
     from skytwin.twin.occupancy import map_quality
     from skytwin.world.city import scene_from_seed

@@ -1,7 +1,7 @@
 """A fleet over one city: N single-UAV worlds, one (shared) twin, no UAV near another.
 
 Docs/design.md section 9. Each UAV k is a single-UAV env of the method
-(``skytwin.methods.make_env``) on the same city, with its own GUs (the fleet schedule
+(``skytwin.env.factory.make_env``) on the same city, with its own GUs (the fleet schedule
 of :mod:`skytwin.fleet.assign`, in that order), its own start
 (:func:`~skytwin.fleet.separation.start_positions_m`), its own radio link (orthogonal
 channels: no interference between UAVs; each UAV relays the BS's data over its own
@@ -31,14 +31,16 @@ from typing import Any
 
 import numpy as np
 
+from skytwin.agents.policies import load_policy
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.fleet.separation import (
     min_distance_m,
     move_violates,
     separation_m,
     start_positions_m,
 )
-from skytwin.methods import Method, load_policy, make_env
+from skytwin.methods import Method
 from skytwin.world.scene import Scene
 
 SUM_KEYS = (

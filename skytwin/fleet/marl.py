@@ -21,8 +21,9 @@ except ImportError as err:  # an optional extra
     raise ImportError("skytwin.fleet.marl needs PettingZoo: pip install 'skytwin[marl]'") from err
 
 from skytwin.config import Config
+from skytwin.env.factory import make_env
 from skytwin.fleet.core import Fleet
-from skytwin.methods import get_method, make_env
+from skytwin.methods import get_method
 from skytwin.world.city import generate_scene
 
 

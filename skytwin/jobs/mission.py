@@ -38,8 +38,10 @@ from typing import Any
 
 import numpy as np
 
+from skytwin.agents.policies import load_policy
 from skytwin.config import Config, to_dict
-from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method, load_policy, make_env
+from skytwin.env.factory import make_env
+from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method
 from skytwin.outputs import named, new_folder, prepare_dir, removed_on_failure, write_text
 from skytwin.paths import portable
 from skytwin.replay import FLIGHT_COLUMNS as FLIGHT_COLUMNS  # re-export

@@ -21,7 +21,7 @@ refills for ``REFILL_STEPS`` steps with the current policy before updates go on.
 use k > 1 for the conv presets, whose updates dominate the CPU time. ``utd`` says the
 same as a ratio: gradient updates per env step (1 / k; None: ``1 / train_freq``).
 
-``envs`` = N > 1 trains on ``skytwin.methods.make_vec_env``'s N missions stepped together
+``envs`` = N > 1 trains on ``skytwin.env.factory.make_vec_env``'s N missions stepped together
 (:meth:`skytwin.learning.loop.Learner.vector_step`): a vector step counts N env steps,
 stores the transitions of the missions that flew (a mission's reset step after its end
 stores none) and takes ``N x utd`` updates (fractions carried over), with the batch
@@ -182,8 +182,9 @@ class _Run:
     """The live state of one training run."""
 
     def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
+        from skytwin.agents.policies import teacher_policy
         from skytwin.agents.td3 import TD3Agent
-        from skytwin.methods import make_env, make_vec_env, teacher_policy
+        from skytwin.env.factory import make_env, make_vec_env
 
         set_torch_threads(spec.threads)
         self.method, self.spec, self.out, self.cfg = method, spec, out, cfg
@@ -303,8 +304,8 @@ class _Run:
 
     def validate(self) -> dict[str, float]:
         """Deterministic flights on the validation cities; keeps the best policy."""
+        from skytwin.agents.policies import AgentPolicy
         from skytwin.evaluate import aggregate
-        from skytwin.methods import AgentPolicy
         from skytwin.rollout import fly
         from skytwin.world.city import scene_from_seed
 
@@ -517,7 +518,7 @@ def check_envs(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> 
             f"--envs {spec.envs}: {method.name} is taught by the {method.teacher!r} rule, which "
             "acts on one env; train it with --envs 1"
         )
-    from skytwin.methods import make_vec_env
+    from skytwin.env.factory import make_vec_env
 
     try:
         make_vec_env(method, cfg, 1).close()

@@ -46,7 +46,9 @@ from typing import Any
 
 import numpy as np
 
-from skytwin.methods import METHODS, SCRIPTED, Method, load_policy, make_env
+from skytwin.agents.policies import load_policy
+from skytwin.env.factory import make_env
+from skytwin.methods import METHODS, SCRIPTED, Method
 from skytwin.planning.onthemove import OnTheMovePolicy
 from skytwin.policy import Policy
 from skytwin.world.kinematics import displacement_to_action
