@@ -120,3 +120,24 @@ def test_nothing_in_the_package_edits_sys_path():
 def test_only_skytwin_paths_derives_paths_from_file():
     users = [p.name for p in PKG.rglob("*.py") if "__file__" in p.read_text(encoding="utf-8")]
     assert users == ["paths.py"], users
+
+
+def test_the_registry_and_the_policy_loader_load_no_torch_on_import():
+    """skytwin.agents' names load on first use: importing the registry, the env factory,
+    the policy loader, the evaluation or the planners does not load torch (a planner's
+    evaluation never needs it); the agents' names still resolve from the package."""
+    import subprocess
+    import sys
+
+    import skytwin.agents as agents
+
+    assert sorted(agents.__all__) == sorted(agents._MODULE_OF)
+    assert all(getattr(agents, name) is not None for name in agents.__all__)
+    code = (
+        "import sys\n"
+        "import skytwin.methods, skytwin.env.factory, skytwin.agents.policies\n"
+        "import skytwin.evaluate, skytwin.planning, skytwin.jobs.mission\n"
+        "print('torch' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", out.stderr
