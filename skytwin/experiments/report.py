@@ -487,7 +487,14 @@ def readme_blocks() -> dict[str, str]:
         "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
         "fleet": fleet_table(),
         "fleet-dense": fleet_table(FIGURES_DIR / "fleet-dense" / "fig_fleet.csv"),
+        "claims": _claims_table(),
     } | _suite_blocks()
+
+
+def _claims_table() -> str:
+    from skytwin.experiments import claims
+
+    return claims.table()
 
 
 def _suite_blocks() -> dict[str, str]:
