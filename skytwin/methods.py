@@ -103,6 +103,10 @@ class Method:
             (:func:`skytwin.agents.policies.teacher_policy`).
         one_change: for the fair trial's variants, what they change from the faithful
             method of the same algorithm and shield (None for every other method).
+        tags: what the method is for, for lists (``skytwin methods --tag``; the keys of
+            :data:`TAGS`, in that order). Not an axis. Given by hand only where no axis
+            says it (``superseded``); the registry adds the others from the axes
+            (:func:`_with_tags`).
     """
 
     name: str
@@ -124,6 +128,7 @@ class Method:
     residual: str | None = None
     footprint: str = "cone"
     one_change: str | None = None
+    tags: tuple[str, ...] = ()
 
     @property
     def learned(self) -> bool:
@@ -241,8 +246,49 @@ def _one_change(base: str, algo: str, shield: str, suffix: str) -> Method:
     )
 
 
+DEFAULT_MISSION_METHOD = "dt-td3-ego-mix"
+"""What ``skytwin mission`` flies by default: the best shipped DT-assisted method on the
+held-out cities (the paper's own ``dt-td3`` completes none; see docs/results.md)."""
+
+TAGS = {
+    "paper": "the paper's four methods, as it specifies them (Method.faithful)",
+    "one-change": "the fair trial's variants: a paper method with one change (ONE_CHANGES)",
+    "recommended": "what the project recommends flying (DEFAULT_MISSION_METHOD)",
+    "yardstick": "a fixed action in a learned method's env, what learning must beat",
+    "planner": "a classical planner",
+    "superseded": "a learned recipe that a later one replaced (results/REPORT.md)",
+}
+"""Tag -> what it says (:attr:`Method.tags`, ``skytwin methods --tag``)."""
+
+_SUPERSEDED = ("superseded",)
+"""The ``ego-link`` learners: results/REPORT.md flies the safe glide and the residual
+pair "in place of the superseded ``ego-link`` learners" in its hard-suite figure
+(``fig_room``). The steps between (``*-ego-near``, ``*-ego-seen``) are not called
+superseded there and stay untagged."""
+
+
+def _with_tags(method: Method) -> Method:
+    """``method`` with the tags its axes imply added to those it was given, in TAGS order.
+
+    Raises:
+        ValueError: a given tag that is not in :data:`TAGS`.
+    """
+    unknown = sorted(set(method.tags) - set(TAGS))
+    if unknown:
+        raise ValueError(f"method {method.name!r}: unknown tags {unknown}; known: {list(TAGS)}")
+    implied = {
+        "paper": method.faithful,
+        "one-change": method.one_change is not None,
+        "recommended": method.name == DEFAULT_MISSION_METHOD,
+        "yardstick": method.kind == "scripted" and method.rule is None,  # as yardstick()
+        "planner": method.kind == "planner",
+    }
+    tags = tuple(tag for tag in TAGS if tag in method.tags or implied.get(tag))
+    return dataclasses.replace(method, tags=tags)
+
+
 METHODS: dict[str, Method] = {
-    m.name: m
+    m.name: _with_tags(m)
     for m in (
         _learned("dt-td3", "td3", "twin", "DT-assisted TD3 (the paper's proposal)"),
         _learned("td3", "td3", "snapshot", "TD3 without DT (snapshot shield)"),
@@ -304,16 +350,16 @@ METHODS: dict[str, Method] = {
                  **_EGO_MIX),
         _learned("dt-td3-ego-link", "td3", "twin",
                  "dt-td3 for heavy data: ego state with link entries, progress reward, clamp",
-                 **_EGO_LINK),
+                 tags=_SUPERSEDED, **_EGO_LINK),
         _learned("td3-ego-link", "td3", "snapshot",
                  "td3 for heavy data: ego state with link entries, progress reward, clamp",
-                 **_EGO_LINK),
+                 tags=_SUPERSEDED, **_EGO_LINK),
         _learned("dt-ddpg-ego-link", "ddpg", "twin",
                  "dt-ddpg for heavy data: ego state with link entries, progress reward, clamp",
-                 **_EGO_LINK),
+                 tags=_SUPERSEDED, **_EGO_LINK),
         _learned("ddpg-ego-link", "ddpg", "snapshot",
                  "ddpg for heavy data: ego state with link entries, progress reward, clamp",
-                 **_EGO_LINK),
+                 tags=_SUPERSEDED, **_EGO_LINK),
         _learned("dt-td3-ego-near", "td3", "twin",
                  "dt-td3-ego-link taught by the glide rule, progress-time reward, near-field state",
                  **_EGO_NEAR),
@@ -365,10 +411,6 @@ METHODS: dict[str, Method] = {
     )
 }  # fmt: skip
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
-DEFAULT_MISSION_METHOD = "dt-td3-ego-mix"
-"""What ``skytwin mission`` flies by default: the best shipped DT-assisted method on the
-held-out cities (the paper's own ``dt-td3`` completes none; see docs/results.md)."""
-
 SCRIPTED = tuple(name for name, m in METHODS.items() if m.kind == "scripted")
 
 
@@ -387,8 +429,8 @@ def yardstick(method: Method) -> Method | None:
 
 
 def _other_axes(method: Method, axis: str) -> tuple:
-    """The method's values on every axis but ``axis`` (its name and help text aside)."""
-    skip = {"name", "description", axis}
+    """The method's values on every axis but ``axis`` (its name, help text and tags aside)."""
+    skip = {"name", "description", "tags", axis}
     return tuple(getattr(method, f.name) for f in dataclasses.fields(Method) if f.name not in skip)
 
 
@@ -447,6 +489,17 @@ def with_shield(method: Method, shield: str | None) -> Method:
 def help_text(kinds: tuple[str, ...] = ("learned", "scripted", "planner")) -> str:
     """The methods of ``kinds`` by name, for the CLI's help."""
     return ", ".join(name for name, m in METHODS.items() if m.kind in kinds)
+
+
+def tagged(tag: str) -> list[str]:
+    """The names of the methods tagged ``tag`` (:data:`TAGS`), in registry order.
+
+    Raises:
+        MethodError: an unknown tag; the message names it and the known ones.
+    """
+    if tag not in TAGS:
+        raise MethodError(f"--tag {tag!r}; allowed: {', '.join(TAGS)}")
+    return [name for name, m in METHODS.items() if tag in m.tags]
 
 
 def get_method(name: str) -> Method:

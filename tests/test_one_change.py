@@ -78,7 +78,7 @@ def test_each_variant_changes_exactly_one_axis_of_its_faithful_base():
 
     variants = [m for m in METHODS.values() if m.one_change]
     assert len(variants) == 2 * len(ONE_CHANGES)
-    ignore = {"name", "description", "one_change"}
+    ignore = {"name", "description", "one_change", "tags"}  # tags are not axes
     for m in variants:
         base = METHODS[m.name.rsplit("-", 1)[0]]
         assert base.faithful and not m.faithful

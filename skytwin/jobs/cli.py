@@ -820,6 +820,96 @@ def _suite_line(name: str, row: dict) -> str:
     return text + f"\n  {part(FIXED_RULE)}, {part(ORACLE)}{ratio} ({m['cities']} cities)"
 
 
+METHOD_AXES = (
+    "algo", "planner", "shield", "state", "frame", "preset", "substitute", "boundary",
+    "footprint", "reward", "action", "rule", "teacher", "residual", "train_obstacle_ratio",
+    "one_change",
+)  # fmt: skip
+"""The fields of :class:`skytwin.methods.Method` that ``skytwin methods`` shows as axes."""
+
+
+@app.command("methods")
+def methods_command(
+    tag: str = typer.Option(
+        None, help="only the methods with this tag: paper, one-change, recommended, ..."
+    ),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+) -> None:
+    """List every registered method: kind, tags, axes and its shipped runs."""
+    import json
+
+    from skytwin.methods import METHODS, MODELS_DIR, MethodError, tagged
+
+    try:
+        names = tagged(tag) if tag is not None else list(METHODS)
+    except MethodError as err:
+        fail(str(err))
+    rows = {name: _method_row(METHODS[name], MODELS_DIR) for name in names}
+    if as_json:
+        typer.echo(json.dumps(rows))
+        return
+    _print_methods(rows)
+
+
+def _method_row(m, models: Path) -> dict:
+    """One method as data: kind, tags, its axes, and its shipped policy and runs."""
+    from skytwin.learning.seed_runs import run_policies
+
+    row = {"kind": m.kind, "tags": list(m.tags), "description": m.description}
+    for axis in METHOD_AXES:
+        value = getattr(m, axis)
+        row[axis] = list(value) if isinstance(value, tuple) else value
+    row["shipped"] = (models / f"{m.name}.pt").is_file()  # models/<name>.pt
+    row["runs"] = len(run_policies(m.name, models))  # models/<name>/seed-*.pt
+    return row
+
+
+def _print_methods(rows: dict[str, dict]) -> None:
+    """The rows of ``skytwin methods`` as one table (rich), wide when piped."""
+    from rich.console import Console
+    from rich.table import Table
+
+    def cell(value) -> str:
+        if value is None or value is False:
+            return "-"
+        if value is True:
+            return "yes"
+        if isinstance(value, list):
+            return ", ".join(str(v) for v in value) or "-"
+        return str(value)
+
+    unused = {  # the defaults an axis keeps where it means nothing, as in docs/concepts.md
+        "preset": lambda row: row["kind"] != "learned",
+        "state": lambda row: row["kind"] == "planner",
+        "frame": lambda row: row["kind"] == "planner",
+    }
+    table_rows = {
+        name: row | {a: None for a, skip in unused.items() if skip(row)}
+        for name, row in rows.items()
+    }
+    shown = [
+        a
+        for a in METHOD_AXES
+        if a != "one_change"  # the tag says it; the text is in --json
+        and any(row[a] not in (None, False) for row in table_rows.values())
+    ]
+    table = Table(
+        title=f"{len(rows)} methods; policy: <models>/<name>.pt shipped, runs: "
+        "<models>/<name>/seed-*.pt (--json: every field)",
+        title_justify="left",
+    )
+    for column in ("method", "kind", "tags", *shown, "policy", "runs"):
+        table.add_column(column, no_wrap=column == "method")
+    for name, row in table_rows.items():
+        axes = (cell(row[a]) for a in shown)
+        table.add_row(name, row["kind"], cell(row["tags"]), *axes, cell(row["shipped"]),
+                      str(row["runs"]))  # fmt: skip
+    console = Console()
+    if not console.is_terminal:  # a pipe or a file: one row a line, not wrapped at 80
+        console = Console(width=400)
+    console.print(table)
+
+
 def _experiments():
     """The figure registry (``skytwin.experiments``)."""
     from skytwin.experiments import registry
