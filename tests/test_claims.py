@@ -22,7 +22,9 @@ def _train(steps):
 
 
 def _evals(episodes, served):
-    return [{"episode": str(e), "served_mean": str(s)} for e, s in zip(episodes, served)]
+    return [
+        {"episode": str(e), "served_mean": str(s)} for e, s in zip(episodes, served, strict=True)
+    ]
 
 
 def test_convergence_is_the_first_validation_at_95_percent_of_the_final():
@@ -42,7 +44,7 @@ def _rows(times, crashes=None):
     crashes = crashes or [0] * len(times)
     return [
         {"scenario": i, "completed": t is not None, "mission_time_s": t, "crashes": c}
-        for i, (t, c) in enumerate(zip(times, crashes))
+        for i, (t, c) in enumerate(zip(times, crashes, strict=True))
     ]
 
 
@@ -66,3 +68,21 @@ def test_a_method_faster_on_every_city_over_three_runs_holds(tmp_path):
     assert got["convergence"] is None  # no training logs: untestable
     assert claims.verdict(got["time"], (1, 3)) == "one run"
     assert claims.decide("dt-ddpg", "ddpg", folder, tmp_path, np.random.default_rng(0)) is None
+
+
+def test_the_one_change_table_reads_each_variant_from_its_runs_and_evaluation(tmp_path):
+    models, root = tmp_path / "models", tmp_path / "evaluation"
+    (models / "dt-td3-veto").mkdir(parents=True)
+    (models / "dt-td3-veto" / "seed-0.json").write_text(json.dumps({"updates": 125000}))
+    root.mkdir()
+    agg = {
+        "completion_rate": 0.42, "served_mean": 7.5, "averted_mean": 3.0,
+        "crash_free_rate": 1.0, "mission_time_s_mean": 80.0,
+    }  # fmt: skip
+    (root / "dt-td3-veto.json").write_text(json.dumps({"aggregate": agg}))
+    lines = claims.one_change_table(root, models).splitlines()
+    veto = next(line for line in lines if line.startswith("| `dt-td3-veto`"))
+    assert "| 1 | 125 000 | 42% | 7.50 | 3.0 | 100% | 80.0 |" in veto
+    clamp = next(line for line in lines if line.startswith("| `dt-td3-clamp`"))
+    assert "not trained yet" in clamp
+    assert sum(line.startswith("| `") for line in lines) == 2 * 6  # two bases, five changes

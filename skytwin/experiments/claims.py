@@ -233,3 +233,43 @@ def _row(suite: str, claim: str, a: str, b: str, got: dict) -> str:
 
 def _cell(p: dict | float | None, runs: tuple[int, int]) -> str:
     return f"{_p(p)}: {verdict(p, runs)}"
+
+
+def one_change_table(root: Path | None = None, models: Path = MODELS_DIR) -> str:
+    """Which single change lets the paper's agent fly (issue 35, item 3), as Markdown.
+
+    One row per faithful TD3 method and per one-change variant of it
+    (:data:`skytwin.methods.ONE_CHANGES`): its shipped runs and their updates, and the
+    100 held-out cities flown by its default run (``results/evaluation/<m>.json``).
+    """
+    from skytwin.methods import ONE_CHANGES
+
+    root = root or results_dir() / "evaluation"
+    lines = [
+        "| method | the change | runs | updates a run | completed | GUs served | averted "
+        "| crash-free | mission time [s] |",
+        "|---" * 9 + "|",
+    ]
+    for base in ("dt-td3", "td3"):
+        rows = [(base, "none (the paper's)")]
+        rows += [(f"{base}-{s}", what) for s, (what, _) in ONE_CHANGES.items()]
+        for name, what in rows:
+            lines.append(_change_row(name, what, root, models))
+    return "\n".join(lines)
+
+
+def _change_row(name: str, what: str, root: Path, models: Path) -> str:
+    seeds = sorted(p.stem.removeprefix("seed-") for p in (models / name).glob("seed-*.json"))
+    path = root / f"{name}.json"
+    if not seeds or not path.is_file():
+        return f"| `{name}` | {what} | 0 | - | not trained yet | | | | |"
+    agg = json.loads(path.read_text(encoding="utf-8"))["aggregate"]
+    t = agg.get("mission_time_s_mean")
+    budget = ", ".join(
+        f"{u:,}".replace(",", " ") for u in sorted(set(updates(name, seeds, models)))
+    )
+    return (
+        f"| `{name}` | {what} | {len(seeds)} | {budget} | {agg['completion_rate']:.0%} | "
+        f"{agg['served_mean']:.2f} | {agg['averted_mean']:.1f} | {agg['crash_free_rate']:.0%} | "
+        f"{'-' if t is None else f'{t:.1f}'} |"
+    )

@@ -487,14 +487,15 @@ def readme_blocks() -> dict[str, str]:
         "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
         "fleet": fleet_table(),
         "fleet-dense": fleet_table(FIGURES_DIR / "fleet-dense" / "fig_fleet.csv"),
-        "claims": _claims_table(),
+        **_claims_blocks(),
     } | _suite_blocks()
 
 
-def _claims_table() -> str:
+def _claims_blocks() -> dict[str, str]:
+    """The fair trial's tables (:mod:`skytwin.experiments.claims`)."""
     from skytwin.experiments import claims
 
-    return claims.table()
+    return {"claims": claims.table(), "one-change": claims.one_change_table()}
 
 
 def _suite_blocks() -> dict[str, str]:
