@@ -100,7 +100,8 @@ def test_bad_input_exits_2_without_traceback(args, message):
 def test_method_help_names_every_registry_method():
     import re
 
-    from skytwin.jobs.cli import _LEARNED_HELP, _METHOD_HELP
+    from skytwin.jobs.cli_missions import _METHOD_HELP
+    from skytwin.jobs.cli_train import _LEARNED_HELP
     from skytwin.methods import LEARNED, METHODS
 
     def words(text):

@@ -249,7 +249,7 @@ def test_a_ray_worker_killed_mid_sweep_is_retried_with_the_same_result(tmp_path,
 
 
 def test_the_summary_over_runs_prints_when_a_run_completed_none(capsys):
-    from skytwin.jobs.cli import _print_eval
+    from skytwin.jobs.cli_missions import _print_eval
     from skytwin.learning.seed_runs import runs_result
 
     agg = {"missions": 2, "completion_rate": 0.5, "crash_free_rate": 1.0, "served_mean": 5.0,

@@ -3,6 +3,8 @@
 A command declares ``suite: str = SUITE``, ``config: str = CONFIG``, ``sets: list[str] =
 SETS`` (and the scenario shorthands it takes) and turns them into one config with
 :func:`config_from`; bad input leaves through :func:`fail` (exit code 2, one line).
+The checks more than one command group makes (a method name, a scenario file) are here
+too, so that the command modules (``cli_*.py``) share them without importing ``cli.py``.
 """
 
 from __future__ import annotations
@@ -70,3 +72,28 @@ def with_uavs(cfg, uavs: int | None):
         return cfg.override({"fleet.n_uavs": uavs})
     except ConfigError as err:
         fail(f"--uavs {uavs}: {err}")
+
+
+def _method_or_fail(name: str, policy: str | None = None):
+    """The registry entry ``name`` (exit 2 if unknown; ``policy`` only for learned ones)."""
+    from skytwin.methods import MethodError, get_method
+
+    try:
+        m = get_method(name)
+    except MethodError as err:
+        fail(str(err))
+    if policy is not None and not m.learned:
+        fail(f"--policy {policy!r}: {name!r} is a {m.kind} method and flies no policy file")
+    return m
+
+
+def _scene_file(name: str | None, cfg=None):
+    """The scenario file ``name`` (a path or a shipped scene), or exit 2; None: None."""
+    from skytwin.scenes.file import SceneFileError, load_scene_file
+
+    if name is None:
+        return None
+    try:
+        return load_scene_file(name, cfg)
+    except SceneFileError as err:
+        fail(str(err))
