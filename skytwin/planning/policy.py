@@ -9,6 +9,7 @@ twin map. All fly under the env's shield like any policy.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -60,7 +61,8 @@ class OraclePlanner:
         """The portfolio for ``sim``'s episode (full-map versions with noise-free sensing)."""
         exact = sim.cfg.sensing.model == "none"
         plan = lambda: OwnPlan(self.cfg, **self.plan_kwargs)  # noqa: E731
-        return portfolio(plan, sim.shield_mode, exact, self.cfg, learned=True)
+        replanners = {name: _maker(name, self.cfg) for name in REPLANNERS}
+        return portfolio(plan, sim.shield_mode, exact, self.cfg, True, replanners)
 
     def reset(self, env: Any) -> None:
         """Choose the flight: every candidate flown ahead on copies of the episode."""
@@ -209,6 +211,14 @@ class FreeSpacePlanner(TwinPlanner):
         if pos[2] < floor - 1.0 and sim.target_user() >= 0:
             return self.guard.action(sim, pos + np.array([0.0, 0.0, floor - pos[2]]))
         return super().act(obs, env)
+
+
+REPLANNERS = ("planner-twin", "planner-free")
+"""The replanning methods the reference flies as candidates (as they fly)."""
+
+
+def _maker(name: str, cfg: Config) -> Callable[[], Policy]:
+    return lambda: make_planner(name, cfg)
 
 
 def make_planner(name: str, cfg: Config) -> Policy:

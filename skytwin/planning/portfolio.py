@@ -105,9 +105,6 @@ class Flight:
 CLOSE_IN_M = 10.0
 """The on-the-move candidate that closes in: its margin grows this much a slot [m]."""
 
-REPLANNERS = ("planner-twin", "planner-free")
-"""The replanning methods flown as candidates (as they fly: on the twin as sensed)."""
-
 
 def portfolio(
     plan: Callable[[], Policy],
@@ -115,6 +112,7 @@ def portfolio(
     full_map: bool = True,
     cfg: Any = None,
     learned: bool = False,
+    replanners: dict[str, Callable[[], Policy]] | None = None,
 ) -> list[Candidate]:
     """The reference's candidates: its own plan first, serving on the move, every scripted method.
 
@@ -122,9 +120,12 @@ def portfolio(
         plan: a fresh policy flying the oracle's own plan.
         shield: the reference env's shield mode (every candidate flies in it).
         full_map: add each rule's full-map version (noise-free sensing only).
-        cfg: the configuration the replanners plan with (None: no replanner candidates).
+        cfg: the configuration the shipped policies fly (``learned``).
         learned: add every learned method's shipped policy (:func:`shipped_policies`;
             needs ``cfg``).
+        replanners: name -> a fresh policy, the replanners flown as candidates (as
+            they fly: on the twin as sensed; :class:`~skytwin.planning.policy.OraclePlanner`
+            passes ``planner-twin`` and ``planner-free``).
     """
     own = _in_mode(METHODS["planner-oracle"], shield)
     out = [Candidate("plan", own, plan)]
@@ -136,8 +137,7 @@ def portfolio(
         out.append(Candidate(label, own, rule))
         if full_map:
             out.append(Candidate(f"{label}+map", own, rule, full_map=True))
-    if cfg is not None:
-        out += [Candidate(name, own, _planner_maker(name, cfg)) for name in REPLANNERS]
+    out += [Candidate(name, own, make) for name, make in (replanners or {}).items()]
     for name in SCRIPTED:
         method = _in_mode(METHODS[name], shield)
         rule = _policy_maker(method)
@@ -190,15 +190,6 @@ def _shared(policy: Policy) -> Callable[[], Policy]:
 
 def _in_mode(method: Method, shield: str) -> Method:
     return dataclasses.replace(method, shield=shield)
-
-
-def _planner_maker(name: str, cfg: Any) -> Callable[[], Policy]:
-    def make() -> Policy:
-        from skytwin.planning.policy import make_planner  # policy imports this module
-
-        return make_planner(name, cfg)
-
-    return make
 
 
 def _policy_maker(method: Method) -> Callable[[], Policy]:
