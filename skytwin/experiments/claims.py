@@ -143,7 +143,7 @@ def decide(a: str, b: str, folder: Path, train_dir: Path, rng: np.random.Generat
     logs_a, logs_b = run_logs(a, list(runs_a), train_dir), run_logs(b, list(runs_b), train_dir)
     return {
         "runs": (len(runs_a), len(runs_b)),
-        "updates": sorted(set(updates(a, list(runs_a)) + updates(b, list(runs_b)))),
+        "updates": (updates(a, list(runs_a)), updates(b, list(runs_b))),
         "completed": (_completed(runs_a), _completed(runs_b)),
         "crashed": (_crashed(runs_a), _crashed(runs_b)),
         "convergence": _p_pairs(
@@ -222,13 +222,22 @@ def _row(suite: str, claim: str, a: str, b: str, got: dict) -> str:
     done_a, done_b = got["completed"]
     untestable = done_a == 0 and done_b == 0
     time = "untestable: 0 % completed" if untestable else _cell(got["time"], runs)
-    budget = ", ".join(f"{u:,}".replace(",", " ") for u in got["updates"]) or "?"
+    budget = "; ".join(_budget(u) for u in got["updates"])
     return (
         f"| {suite} | {claim} | `{a}` vs `{b}` | {runs[0]}, {runs[1]} | {budget} | "
         f"{done_a:.0%}, {done_b:.0%} | {got['crashed'][0]}, {got['crashed'][1]} | "
         f"{_cell(got['convergence'], runs)} | {_cell(got['collisions'], runs)} | "
         f"{_cell(got['safety'], runs)} | {time} |"
     )
+
+
+def _budget(updates_per_run: list[int]) -> str:
+    """One side's updates a run: one number where every run has the same, else a range."""
+    if not updates_per_run:
+        return "?"
+    lo, hi = min(updates_per_run), max(updates_per_run)
+    text = f"{lo:,}" if lo == hi else f"{lo:,}-{hi:,}"
+    return text.replace(",", " ")
 
 
 def _cell(p: dict | float | None, runs: tuple[int, int]) -> str:
