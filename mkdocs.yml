@@ -74,7 +74,8 @@ nav:
       - Mission viewer: howto/viewer.md
   - Results:
       - Result tables: results.md
-      - The paper's figures (results/REPORT.md): repo/results/REPORT.md
+      - The report, by question (results/REPORT.md): repo/results/REPORT.md
+      - "History: how the results came about": history.md
   - Design: design.md
   - API reference:
       - Overview: reference/index.md
