@@ -7,8 +7,8 @@ GitHub as on the site:
   name is :func:`skytwin.experiments.report.page_blocks`' ``methods`` is refilled from the
   registry (:data:`skytwin.methods.METHODS`), so the method table of ``concepts.md``
   lists exactly the registered methods of the code being documented. (The result
-  tables are refreshed in the page sources by ``python -m skytwin.experiments.report
-  --pages``: they come from evaluations, not from the code.)
+  tables are refreshed in the page sources by ``skytwin report --pages``: they come
+  from evaluations, not from the code.)
 - **Repository files in the site.** Pages link to a few files outside ``docs/`` the way
   GitHub resolves them (``../results/REPORT.md``, ``../results/figures/fig_fleet.png``);
   the files of :data:`MOUNTED` are added to the site under ``repo/`` and such links are

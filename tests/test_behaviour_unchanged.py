@@ -5,7 +5,7 @@ they were flown when the result was committed. Refactoring must not change a num
 here scenario 0 of each is flown again and compared field by field, discrete fields
 exactly and floats within ``recheck.REL_TOL`` (1e-6 relative: another CPU's float
 rounding, not behaviour; see ``skytwin.experiments.recheck``). The full 100-scenario
-check is ``python -m skytwin.experiments.recheck``.
+check is ``skytwin recheck``.
 """
 
 import json

@@ -104,9 +104,7 @@ def test_every_generated_block_equals_what_the_generator_writes_now():
         if filled != text:
             now = _blocks(filled)
             stale[str(path.relative_to(ROOT))] = [n for n in done if _blocks(text).get(n) != now[n]]
-    assert not stale, (
-        f"stale generated blocks (python -m skytwin.experiments.report --pages): {stale}"
-    )
+    assert not stale, f"stale generated blocks (skytwin report --pages): {stale}"
 
 
 def test_one_call_fills_the_readme_and_every_docs_page(tmp_path):

@@ -2,8 +2,8 @@
 
 import json
 import math
-import subprocess
-import sys
+
+from typer.testing import CliRunner
 
 from skytwin.experiments.recheck import (
     REL_TOL,
@@ -15,6 +15,9 @@ from skytwin.experiments.recheck import (
     value_difference,
     within_tolerance,
 )
+from skytwin.jobs.cli import app
+
+RUNNER = CliRunner()
 
 
 def test_discrete_values_compare_exactly():
@@ -69,35 +72,22 @@ def test_compare_evaluation_names_the_scenario_and_field():
 
 
 def test_recheck_without_evaluations_exits_2(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "skytwin.experiments.recheck", "--folder", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2 and "holds no evaluation" in proc.stderr
-    assert "Traceback" not in proc.stderr
+    result = RUNNER.invoke(app, ["recheck", "--folder", str(tmp_path)])
+    assert result.exit_code == 2 and "holds no evaluation" in result.stderr
+    assert "Traceback" not in result.stderr
 
 
-def test_recheck_exits_0_on_float_rounding_only(tmp_path):
+def test_recheck_exits_0_on_float_rounding_only_and_1_on_a_discrete_change(tmp_path):
     from skytwin.evaluate import evaluate
 
-    result = evaluate("dt-td3-ego-mix", indices=[0], workers=1, lower_bound=False)
-    result["scenarios"][0]["path_length_m"] *= 1 + 1e-5
-    (tmp_path / "dt-td3-ego-mix.json").write_text(json.dumps(result))
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "skytwin.experiments.recheck",
-            "--folder",
-            str(tmp_path),
-            "--seeds",
-            "0:1",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "within tolerance" in proc.stdout
+    saved = evaluate("dt-td3-ego-mix", indices=[0], workers=1, lower_bound=False)
+    saved["scenarios"][0]["path_length_m"] *= 1 + 1e-5
+    (tmp_path / "dt-td3-ego-mix.json").write_text(json.dumps(saved))
+    result = RUNNER.invoke(app, ["recheck", "--folder", str(tmp_path), "--seeds", "0:1"])
+    assert result.exit_code == 0, result.output
+    assert "within tolerance" in result.stdout
+    assert json.loads(result.stdout.splitlines()[-1])["dt-td3-ego-mix"]["within_tolerance"]
+    saved["scenarios"][0]["slots"] += 1
+    (tmp_path / "dt-td3-ego-mix.json").write_text(json.dumps(saved))
+    result = RUNNER.invoke(app, ["recheck", "--folder", str(tmp_path), "--seeds", "0:1"])
+    assert result.exit_code == 1 and "DIFFERENT" in result.stdout, result.output

@@ -235,17 +235,3 @@ def test_a_corner_is_every_action_component_saturated():
     # the fixed action (1, -1, 0) never sits at a corner and does not vary
     found = diagnose("scripted-map-narrow", missions=1)
     assert found["corner_share_of_slots"] == 0.0 and found["action_std"] == [0.0, 0.0, 0.0]
-
-
-@pytest.mark.parametrize(
-    ("argv", "says"),
-    [(["scripted-map-narrow", "x"], "'x'"), (["sac"], "'sac'"),
-     (["td3-map-narrow", "1", "/no/such.pt"], "/no/such.pt"),
-     (["crashes", "scripted-map-narrow"], "usage"), ([], "usage")],
-)  # fmt: skip
-def test_diagnose_names_bad_input_and_exits_2(argv, says, capsys):
-    from skytwin.experiments.diagnose import main
-
-    with pytest.raises(SystemExit) as exit_:
-        main(argv)
-    assert exit_.value.code == 2 and says in capsys.readouterr().err

@@ -1,6 +1,6 @@
 """What a method does on held-out cities: its actions and why its moves were vetoed.
 
-``python -m skytwin.experiments.diagnose METHOD [N [POLICY]]`` flies the shipped policy of
+``skytwin diagnose METHOD [N [POLICY]]`` (:func:`diagnose`) flies the shipped policy of
 ``METHOD`` (or the policy file POLICY, e.g. a seed run ``models/<m>/seed-<s>.pt``) on the
 first N held-out evaluation cities and prints a JSON object: the mean and standard
 deviation of each action component over all slots (a state-independent actor has
@@ -10,17 +10,16 @@ at -1 or 1: a saturated actor), the share of vetoed slots by reason (``ceiling``
 altitude the UAV ends at, and per mission the slot from which it stopped moving for
 good (a hover to the end of the episode).
 
-``python -m skytwin.experiments.diagnose crashes METHOD A:B [section.field=value ...]`` explains
-every crash of ``METHOD`` on held-out cities A..B-1 (optionally with config overrides,
-e.g. ``city.obstacle_ratio=0.1``): the slot, the UAV's position and altitude, the
-commanded end point, the building hit and how many of its cells the twin knew before
-the move (the ``twin`` shield vetoes only moves into known obstacles).
+``skytwin diagnose METHOD --crashes A:B [--set section.field=value ...]`` (:func:`crashes`)
+explains every crash of ``METHOD`` on held-out cities A..B-1 (optionally with config
+overrides, e.g. ``--set city.obstacle_ratio=0.1``): the slot, the UAV's position and
+altitude, the commanded end point, the building hit and how many of its cells the twin
+knew before the move (the ``twin`` shield vetoes only moves into known obstacles). Both
+take ``--config FILE.toml`` and ``--set``.
 """
 
 from __future__ import annotations
 
-import json
-import sys
 from collections import Counter
 
 import numpy as np
@@ -205,40 +204,3 @@ def crashes(name: str, indices: range, cfg: Config | None = None) -> dict:
             found[-1]["crashes_in_mission"] = count
     return {"method": name, "cities": len(indices), "missions_with_crashes": len(found),
             "crashes": found}  # fmt: skip
-
-
-def main(argv: list[str]) -> None:
-    """The command lines of the module docstring; bad input (an unknown method, a missing
-    policy file, a bad count or range) is one line on stderr and exit code 2."""
-    try:
-        _main(argv)
-    except ValueError as err:  # MethodError, ConfigError and the counts are ValueErrors
-        print(f"error: {err}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
-def _count(text: str) -> int:
-    """The N of the command line: a positive integer."""
-    if not text.isdigit() or int(text) < 1:
-        raise ValueError(f"N (cities to fly) must be a positive integer, got {text!r}")
-    return int(text)
-
-
-def _main(argv: list[str]) -> None:
-    usage = "usage: diagnose METHOD [N [POLICY]] | crashes METHOD A:B [section.field=value ...]"
-    crash = bool(argv) and argv[0] == "crashes"
-    if not argv or (crash and len(argv) < 3) or (not crash and len(argv) > 3):
-        raise ValueError(usage)
-    if crash:
-        from skytwin.config import load_config, parse_overrides
-        from skytwin.evaluate import parse_seeds
-
-        cfg = load_config(None, parse_overrides(argv[3:]))
-        print(json.dumps(crashes(argv[1], parse_seeds(argv[2], "A:B"), cfg)))
-        return
-    n = _count(argv[1]) if len(argv) > 1 else 10
-    print(json.dumps(diagnose(argv[0], n, policy_path=argv[2] if len(argv) > 2 else None)))
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])

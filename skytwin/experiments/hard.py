@@ -1,7 +1,7 @@
 """The hard-cities tables (issue 21): every method on a suite's held-out cities.
 
-``python -m skytwin.experiments.hard [--suite regulated-heavy]`` prints, from the
-committed evaluations (``results/evaluation/<suite>/``; nothing is flown):
+``skytwin hard [--suite regulated-heavy]`` prints :func:`tables`, from the committed
+evaluations (``results/evaluation/<suite>/``; nothing is flown):
 
 - the evaluation table (:func:`skytwin.experiments.report.evaluation_table`);
 - the paired comparisons of the issue's targets, city by city
@@ -16,15 +16,13 @@ committed evaluations (``results/evaluation/<suite>/``; nothing is flown):
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
-from skytwin.experiments.fig_card import evaluation_folder, load_runs
+from skytwin.experiments.fig_card import load_runs
 from skytwin.experiments.report import evaluation_table, paired
-from skytwin.experiments.runstats import BOOTSTRAPS
 from skytwin.methods import METHODS
 from skytwin.methods import paired as method_pairs
 
@@ -206,23 +204,10 @@ def noise_lines(folder: Path) -> list[str]:
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Print the suite's tables as markdown."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--suite", default="regulated-heavy")
-    parser.add_argument("--bootstrap", choices=BOOTSTRAPS, default="runs",
-                        help="the intervals over runs: whole runs, or rliable's stratified "
-                        "bootstrap (each city's runs apart)")  # fmt: skip
-    args = parser.parse_args(argv)
-    folder = evaluation_folder(args.suite)
-    print(evaluation_table(folder))
-    print()
-    print("\n".join(paired_lines(folder)))
-    print()
-    print("\n".join(run_lines(folder, args.bootstrap)))
-    print()
-    print("\n".join(noise_lines(folder)))
-
-
-if __name__ == "__main__":
-    main()
+def tables(folder: Path, bootstrap: str = "runs") -> str:
+    """The suite's tables as Markdown, a blank line apart (what ``skytwin hard`` prints):
+    the evaluation table, :func:`paired_lines`, :func:`run_lines` (``bootstrap``: the
+    intervals over runs, ``runstats.BOOTSTRAPS``) and :func:`noise_lines`."""
+    parts = [evaluation_table(folder), "\n".join(paired_lines(folder))]
+    parts += ["\n".join(run_lines(folder, bootstrap)), "\n".join(noise_lines(folder))]
+    return "\n\n".join(parts) + "\n"

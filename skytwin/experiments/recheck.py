@@ -1,6 +1,6 @@
 """Fly every committed held-out evaluation again and compare it with what was committed.
 
-``python -m skytwin.experiments.recheck [--seeds 0:100] [--folder DIR]``: for each
+``skytwin recheck [--seeds 0:100] [--folder DIR]`` (:func:`recheck`): for each
 ``<folder>/<method>.json`` the method is flown again on the same scenarios with the
 evaluation's saved config (one process, one torch thread; ``--folder
 results/evaluation/regulated-heavy`` for a suite's) and its aggregate and every
@@ -34,10 +34,8 @@ folder holds no evaluation (an installed skytwin has none: pass ``--folder``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -168,31 +166,3 @@ def recheck(folder: Path, seeds: range) -> dict[str, dict]:
         out[path.stem] = compare_evaluation(now, saved, full)
         print(describe(path.stem, out[path.stem]), flush=True)
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry; returns the exit code (see the module docstring)."""
-    from skytwin.evaluate import parse_seeds
-    from skytwin.paths import results_dir
-    from skytwin.threads import set_torch_threads
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", default="0:100")
-    parser.add_argument("--folder", default=str(results_dir() / "evaluation"))
-    args = parser.parse_args(argv)
-    folder = Path(args.folder)
-    if not any(folder.glob("*.json")):
-        print(f"error: --folder {str(folder)!r} holds no evaluation (*.json)", file=sys.stderr)
-        return 2
-    set_torch_threads(1)
-    try:
-        result = recheck(folder, parse_seeds(args.seeds))
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(json.dumps(result))
-    return 0 if all(v["within_tolerance"] for v in result.values()) else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,22 +1,21 @@
 """Markdown tables of the figure CSVs, for ``results/REPORT.md``.
 
-``python -m skytwin.experiments.report --pages`` refreshes every generated table of the
-README and of the documentation site in one call (:func:`fill_pages`: the README's
-summary, the full tables of ``docs/results.md``, the method table of
-``docs/concepts.md``; :func:`page_blocks`); ``--readme FILE...`` fills the files given.
-``python -m skytwin.experiments.report [FOLDER]`` prints, for each sweep figure, one table
-(points x methods) of the mean mission time with failures at the limit, its 95% CI,
-and the completed / flown missions; the mean over completed missions only; the
-convergence summary; and the held-out evaluation table of ``results/evaluation/``
-(:func:`evaluation_table`, the README's results table) with the paper's orderings
-checked scenario by scenario (:func:`paired_table`).
+``skytwin report --pages`` refreshes every generated table of the README and of the
+documentation site in one call (:func:`fill_pages`: the README's summary, the full
+tables of ``docs/results.md``, the method table of ``docs/concepts.md``;
+:func:`page_blocks`); ``--readme FILE`` (repeatable) fills the files given
+(:func:`fill_markdown`). ``skytwin report [FOLDER]`` prints :func:`tables`: for each
+sweep figure, one table (points x methods) of the mean mission time with failures at
+the limit, its 95% CI, and the completed / flown missions; the mean over completed
+missions only; the convergence summary; and the held-out evaluation table of
+``results/evaluation/`` (:func:`evaluation_table`, the README's results table) with the
+paper's orderings checked scenario by scenario (:func:`paired_table`).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -564,32 +563,24 @@ def fill_pages(root: Path | None = None, blocks: dict[str, str] | None = None) -
     return filled
 
 
-def main(folder: Path = FIGURES_DIR) -> None:
-    """Print every table whose CSV exists in ``folder``, and the claim checks."""
+def tables(folder: Path = FIGURES_DIR) -> str:
+    """Every table whose CSV exists in ``folder``, the claim checks and the held-out
+    evaluation's tables, as Markdown (what ``skytwin report [FOLDER]`` prints)."""
+    out = []
     for name, knob in SWEEPS.items():
         path = folder / f"{name}.csv"
         if path.exists():
             rows = read_csv(path)
-            print(f"### {name}\n\n{sweep_table(rows, knob)}\n")
-            print("\n".join(f"- {line}" for line in claims(rows, knob)) + "\n")
+            out.append(f"### {name}\n\n{sweep_table(rows, knob)}\n")
+            out.append("\n".join(f"- {line}" for line in claims(rows, knob)) + "\n")
     path = folder / "fig_convergence_summary.csv"
     if path.exists():
-        print(f"### fig_convergence\n\n{convergence_table(read_csv(path))}\n")
+        out.append(f"### fig_convergence\n\n{convergence_table(read_csv(path))}\n")
     if EVALUATION_DIR.is_dir() and any(EVALUATION_DIR.glob("*.json")):
-        print(f"### held-out evaluation\n\n{evaluation_table()}\n")
-        print(f"### held-out pairs\n\n{paired_table()}\n")
-        print(f"### ablation against the scripted yardsticks\n\n{ablation_table()}\n")
+        out.append(f"### held-out evaluation\n\n{evaluation_table()}\n")
+        out.append(f"### held-out pairs\n\n{paired_table()}\n")
+        out.append(f"### ablation against the scripted yardsticks\n\n{ablation_table()}\n")
     if DENSE_DIR.is_dir() and any(DENSE_DIR.glob("*.json")):
-        print(f"### ablation, obstacle ratio 0.10\n\n{ablation_table(DENSE_DIR)}\n")
-        print(f"### pairs, obstacle ratio 0.10\n\n{paired_table(DENSE_DIR)}\n")
-
-
-if __name__ == "__main__":  # ... report [FOLDER | --pages | --readme FILE...]
-    if sys.argv[1:2] == ["--pages"]:
-        for name, done in fill_pages().items():
-            print(f"{name}: filled", ", ".join(done))
-    elif sys.argv[1:2] == ["--readme"]:
-        for page in sys.argv[2:]:
-            print(f"{page}: filled", ", ".join(fill_markdown(Path(page), page_blocks())))
-    else:
-        main(Path(sys.argv[1]) if len(sys.argv) > 1 else FIGURES_DIR)
+        out.append(f"### ablation, obstacle ratio 0.10\n\n{ablation_table(DENSE_DIR)}\n")
+        out.append(f"### pairs, obstacle ratio 0.10\n\n{paired_table(DENSE_DIR)}\n")
+    return "\n".join(out)

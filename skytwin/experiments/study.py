@@ -1,6 +1,6 @@
 """The paper's claims over training runs, on the ``paper`` cities (issue 22, item 4).
 
-``python -m skytwin.experiments.study`` prints, from committed files (nothing is flown):
+``skytwin study`` prints :func:`blocks`, from committed files (nothing is flown):
 
 - over runs: each study method's mean normalised score (the rank) and IQM
   (:mod:`skytwin.experiments.runstats`: oracle time / method time, 0 for a failed
@@ -20,13 +20,11 @@ folder.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 from skytwin.experiments.fig_card import ORACLE, evaluation_folder, load_runs
 from skytwin.experiments.hard import run_table
-from skytwin.experiments.runstats import BOOTSTRAPS
 from skytwin.methods import METHODS, models_dir, paired, yardstick
 
 STUDY = (
@@ -88,19 +86,3 @@ def blocks(bootstrap: str = "runs") -> dict[str, str]:
         return {}
     return {"study-runs": "\n".join(run_table(runs, pairs(), bootstrap)),
             "study-records": "\n".join(record_lines())}  # fmt: skip
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Print the study's tables as markdown."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--bootstrap", choices=BOOTSTRAPS, default="runs",
-                        help="the intervals over runs: whole runs, or rliable's stratified "
-                        "bootstrap (each city's runs apart)")  # fmt: skip
-    args = parser.parse_args(argv)
-    for text in blocks(args.bootstrap).values():
-        print(text)
-        print()
-
-
-if __name__ == "__main__":
-    main()

@@ -18,13 +18,13 @@ the committed per-city evaluations (``results/evaluation/**.json``; nothing is f
   reference is evaluated there) are counted, not compared.
 
 Per-run files (``{"runs": {seed: {"scenarios": ...}}}``, the study and seed folders)
-count every run's missions. ``python -m skytwin.experiments.unbeaten [--root DIR]``
-prints the table per suite folder (the folder of the reference's file) and the total.
+count every run's missions. ``skytwin unbeaten [--root DIR] [--tolerance S]`` prints
+:func:`report_lines`: the table per suite folder (the folder of the reference's file)
+and the total.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -174,7 +174,7 @@ def _city(city: tuple) -> str:
 
 
 def report_lines(suites: list[Suite], unmatched: int) -> list[str]:
-    """The table :func:`main` prints: one line per suite folder, then the total."""
+    """The table ``skytwin unbeaten`` prints: one line per suite folder, then the total."""
     lines = ["suite folder | cities | / bound | comparisons | beaten | largest margin | misses"]
     for s in suites:
         worst = "-"
@@ -195,16 +195,3 @@ def report_lines(suites: list[Suite], unmatched: int) -> list[str]:
         f"{n_miss} cities missed; {unmatched} missions without a reference on their city"
     )
     return lines
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Print the table (``--root``: another evaluations folder; ``--tolerance``: seconds)."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--root", type=Path, default=None)
-    parser.add_argument("--tolerance", type=float, default=0.0)
-    args = parser.parse_args(argv)
-    print("\n".join(report_lines(*measure(args.root, args.tolerance))))
-
-
-if __name__ == "__main__":
-    main()

@@ -8,8 +8,9 @@ builds a scenario takes ``--config FILE.toml`` and repeatable ``--set section.fi
 This module holds the app, its ``--version`` and warning callback, ``version`` and the
 entry point; the commands live one group a module (``cli_info``: schedule, suites,
 methods; ``cli_train``; ``cli_missions``: evaluate, mission; ``cli_scenes``: view and the
-``scene`` sub-app; ``cli_figures``: figure, reproduce) and are registered below, in the
-order ``skytwin --help`` lists them. The options and checks they share are in
+``scene`` sub-app; ``cli_figures``: figure, reproduce; ``cli_reports``: report, unbeaten,
+recheck, hard, study, diagnose) and are registered below, in the order ``skytwin --help``
+lists them. The options and checks they share are in
 :mod:`skytwin.jobs.options`.
 """
 
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import typer
 
-from skytwin.jobs import cli_figures, cli_info, cli_missions, cli_scenes, cli_train
+from skytwin.jobs import cli_figures, cli_info, cli_missions, cli_reports, cli_scenes, cli_train
 
 HELP = "The skytwin command line: DT-assisted UAV trajectory design (run, train, evaluate, plot)."
 app = typer.Typer(
@@ -71,6 +72,12 @@ app.command()(cli_info.suites)
 app.command("methods")(cli_info.methods_command)
 app.command()(cli_figures.figure)
 app.command()(cli_figures.reproduce)
+app.command()(cli_reports.report)
+app.command()(cli_reports.unbeaten)
+app.command()(cli_reports.recheck)
+app.command()(cli_reports.hard)
+app.command()(cli_reports.study)
+app.command()(cli_reports.diagnose)
 
 
 def main() -> None:
