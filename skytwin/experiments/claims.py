@@ -18,16 +18,20 @@ against DDPG), decided here over every shipped training run of both:
   method's, 0 for a failed mission: :mod:`skytwin.experiments.runstats`), with its 95 %
   bootstrap interval resampling whole runs.
 
-A claim **holds** where the interval lies above 0.5, is **reversed** where it lies
-below, is **not shown** where it holds 0.5; with one run of either side there is no
-interval over runs (its P is given, the verdict is "one run"); where both sides complete
+A claim **holds** where the interval lies above 0.5 (for the run-level measures,
+convergence and collisions, which have no interval: where every pair of runs agrees), is
+**reversed** where it lies below (every pair disagrees), is **not shown** otherwise;
+with one run of either side there is no interval over runs (its P is given, the verdict
+is "one run"); where both sides complete
 no mission the mission-time claim is **untestable** and the row says at what budget
 (updates per run, from the records ``models/<m>/seed-<s>.json``).
 
 The runs are the evaluation files with one entry per shipped run (``skytwin evaluate
---runs all``): ``results/evaluation/trial/<m>.json`` on the paper's cities and
-``results/evaluation/regulated-heavy/trial/<m>.json`` on ``regulated-heavy``, each
-against ``planner-oracle`` of its folder above.
+--runs all``): for the faithful four and the one-change pairs
+``results/evaluation/trial/<m>.json`` on the paper's cities and
+``results/evaluation/regulated-heavy/trial/<m>.json`` on ``regulated-heavy``; for each
+suite's best recipe (:data:`RECIPES`) its seed study (``study/seeds``,
+``regulated-heavy/seeds``); each against ``planner-oracle`` of its suite.
 """
 
 from __future__ import annotations
@@ -43,8 +47,12 @@ from skytwin.experiments.common import LEARNED_METHODS
 from skytwin.methods import METHODS, MODELS_DIR
 from skytwin.paths import results_dir
 
-SUITES = {"paper": Path("trial"), "regulated-heavy": Path("regulated-heavy") / "trial"}
-"""Suite -> its runs folder under ``results/evaluation`` (the oracle is one level up)."""
+SUITES = {"paper": Path("."), "regulated-heavy": Path("regulated-heavy")}
+"""Suite -> its folder under ``results/evaluation`` (its ``planner-oracle.json``)."""
+RECIPES = {"paper": "map-narrow", "regulated-heavy": "ego-res"}
+"""Suite -> the family suffix of its best learned recipe over runs (docs/results.md ranks
+them: the narrow map-state four of the study on the paper's cities, the residual
+learners on ``regulated-heavy``), whose runs are in ``<suite>/seeds`` or ``study/seeds``."""
 CONVERGED = 0.95
 """A run has converged at the first validation that reaches this share of its final."""
 
@@ -130,10 +138,20 @@ def updates(method: str, seeds: list[str], models: Path = MODELS_DIR) -> list[in
     return out
 
 
-def decide(a: str, b: str, folder: Path, train_dir: Path, rng: np.random.Generator) -> dict | None:
-    """Every claim of A over B on the runs in ``folder`` (None: a side has no runs there)."""
+def decide(
+    a: str,
+    b: str,
+    folder: Path,
+    train_dir: Path,
+    rng: np.random.Generator,
+    oracle_path: Path | None = None,
+) -> dict | None:
+    """Every claim of A over B on the runs in ``folder`` (None: a side has no runs there).
+
+    ``oracle_path``: the reference's evaluation (default: ``folder``'s parent's).
+    """
     runs_a, runs_b = load_runs(folder, a), load_runs(folder, b)
-    oracle_path = folder.parent / "planner-oracle.json"
+    oracle_path = oracle_path or folder.parent / "planner-oracle.json"
     if not runs_a or not runs_b or not oracle_path.is_file():
         return None
     oracle = json.loads(oracle_path.read_text(encoding="utf-8"))["scenarios"]
@@ -209,12 +227,29 @@ def table(root: Path | None = None, train_dir: Path | None = None, seed: int = 0
         "| converges sooner | fewer collisions / episode | crash-free | mission time |",
         "|---" * 11 + "|",
     ]
-    for suite, sub in SUITES.items():
-        for claim, a, b in claim_pairs():
-            got = decide(a, b, root / sub, train_dir, rng)
+    for suite, _folder, runs, methods in sources():
+        oracle = root / SUITES[suite] / "planner-oracle.json"
+        for claim, a, b in claim_pairs(methods):
+            got = decide(a, b, root / runs, train_dir, rng, oracle)
             if got is not None:
                 lines.append(_row(suite, claim, a, b, got))
     return "\n".join(lines) if len(lines) > 2 else "No per-run evaluations yet."
+
+
+def sources() -> list[tuple[str, Path, Path, tuple[str, ...]]]:
+    """(suite, its folder, the runs folder, the methods compared): the faithful four, each
+    one-change pair (:data:`skytwin.methods.ONE_CHANGES`) and the suite's best recipe."""
+    from skytwin.methods import ONE_CHANGES
+
+    out = []
+    for suite, folder in SUITES.items():
+        trial = folder / "trial"
+        out.append((suite, folder, trial, LEARNED_METHODS))
+        out += [(suite, folder, trial, (f"dt-td3-{c}", f"td3-{c}")) for c in ONE_CHANGES]
+        family = tuple(m for m in METHODS if m.endswith(f"-{RECIPES[suite]}"))
+        seeds = Path("study") / "seeds" if suite == "paper" else folder / "seeds"
+        out.append((suite, folder, seeds, family))
+    return out
 
 
 def _row(suite: str, claim: str, a: str, b: str, got: dict) -> str:
