@@ -208,7 +208,11 @@ def test_ctrl_c_without_json_or_before_a_mission_says_so_in_one_line(tmp_path, m
 
 
 def test_ctrl_c_on_the_process_group_stops_the_pool_without_a_traceback(tmp_path):
-    """As a terminal's Ctrl-C: SIGINT to the command and its pool workers at once."""
+    """As a terminal's Ctrl-C: SIGINT to the command and its pool workers at once.
+
+    A planner (about a second a mission) rather than a fixed action (a tenth): on a loaded
+    machine the 100 fixed-action missions could all be flown before the signal arrived.
+    """
     import os
     import signal
     import subprocess
@@ -216,7 +220,7 @@ def test_ctrl_c_on_the_process_group_stops_the_pool_without_a_traceback(tmp_path
 
     out = tmp_path / "ev.json"
     command = "from skytwin.jobs.cli import main; main()"
-    args = ["evaluate", "--method", "scripted", "--seeds", "0:100", "--workers", "2"]
+    args = ["evaluate", "--method", "planner-twin", "--seeds", "0:100", "--workers", "2"]
     proc = subprocess.Popen(
         [sys.executable, "-c", command, *args, "--json", str(out)],
         stdout=subprocess.PIPE,
@@ -234,7 +238,7 @@ def test_ctrl_c_on_the_process_group_stops_the_pool_without_a_traceback(tmp_path
     data = json.loads((tmp_path / "ev.partial.json").read_text())
     assert 1 <= data["missions_done"] < 100 == data["missions_planned"]
     assert stderr.splitlines()[-1] == (
-        f"evaluate scripted: interrupted after {data['missions_done']} of 100 missions; the "
+        f"evaluate planner-twin: interrupted after {data['missions_done']} of 100 missions; the "
         f"{data['missions_done']} flown are kept in {tmp_path / 'ev.partial.json'} (partial)"
     )
     assert len(data["scenarios"]) == data["missions_done"] and not out.exists()
