@@ -138,6 +138,9 @@ TABLE = [
     # issue 39
     *[(cmd, "empty output", [OUT_OPTION[cmd], ""], "--out '': an empty path names no file")
       for cmd in OUT_OPTION],
+    ("evaluate", "empty json path", ["--json", ""], "--json '': an empty path names no file"),
+    ("evaluate", "empty json path, runs", ["--method", "dt-td3-ego-res", "--runs", "all",
+     "--json", ""], "--json '': an empty path names no file"),
     ("train", "time cap of zero", ["--max-minutes", "0"],
      "--max-minutes 0: the wall-time cap must be > 0 minutes"),
     ("train", "negative time cap", ["--max-minutes", "-2"], "--max-minutes -2: "),

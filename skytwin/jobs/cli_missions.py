@@ -211,7 +211,7 @@ def _evaluation_runs(m, base, scenario, seeds, runs, json_path, run) -> dict:
     if not m.learned or policy:
         fail(f"--runs flies the shipped runs of a learned method, not {m.name!r} / --policy")
     try:
-        if json_path:
+        if json_path is not None:
             prepare_file(json_path)
         chosen = parse_runs(runs, run_policies(m.name, MODELS_DIR))
         cfg = scenario_config(base, *scenario)
@@ -236,7 +236,7 @@ def _evaluation(m, base, scenario, seeds, files, gu_seeds, json_path, run) -> di
     from skytwin.world.city import SceneGenerationError
 
     try:
-        if json_path:
+        if json_path is not None:
             prepare_file(json_path)
         cfg = scenario_config(base, *scenario)
         if files:
