@@ -18,9 +18,10 @@ flown twice: as they fly (the twin starts empty; for a scripted method the refer
 matches it exactly) and with the twin holding the whole true city from the first slot
 (the full-knowledge version; noise-free sensing only); the replanners and the learned
 policies once, as they fly. So the reference is the best flight known for the city: a
-method ships a policy that beats it only until the reference is evaluated again (the
-test ``tests/test_unbeaten.py`` holds the committed evaluations to that), and from a
-wheel without ``models/`` the learned candidates are absent.
+method ships a policy that beats it only until the reference is evaluated again
+(``skytwin unbeaten`` counts that over the committed evaluations, and
+``tests/test_unbeaten.py`` holds them to no missed city and at most one slot), and from
+a wheel without ``models/`` the learned candidates are absent.
 
 Replay. A candidate's flight is recorded as what reached its simulator each slot (the
 action after its wrappers, whether the band clamped it or the shield cancelled it) and
@@ -144,7 +145,9 @@ def portfolio(
         out.append(Candidate(name, method, rule))
         if full_map:
             out.append(Candidate(f"{name}+map", method, rule, full_map=True))
-    if learned and cfg is not None:
+    if learned:
+        if cfg is None:
+            raise ValueError("portfolio(learned=True) needs cfg: the config the policies fly")
         out += [
             Candidate(name, _in_mode(METHODS[name], shield), _shared(policy))
             for name, policy in shipped_policies(cfg).items()
