@@ -162,3 +162,19 @@ def test_an_env_starts_on_a_given_simulator_only_at_its_first_slot():
         other.reset(options={"simulator": fork})
     with pytest.raises(ValueError, match="alone"):
         other.reset(options={"simulator": sim.fork(), "scene": scene})
+
+
+def test_closing_in_on_a_slowly_served_gu_beats_waiting_at_the_cone_edge():
+    """Dense city 49: at the cone's edge the link to one GU is weak; the plain rule waits
+    there for about 150 slots, the one whose margin grows each slot closes in."""
+    cfg = Config().override({"city.obstacle_ratio": 0.1})
+    seed = heldout_seed(cfg, 49)
+    env = make_env(get_method("planner-oracle"), cfg)
+    env.reset(seed=seed, options={"scene": scene_from_seed(cfg, seed)})
+    flights = {
+        c.label: fly_candidate(c, env)
+        for c in portfolio(None, "twin")
+        if c.label in ("on-the-move+map", "on-the-move-close+map")
+    }
+    waits, closes = flights["on-the-move+map"], flights["on-the-move-close+map"]
+    assert closes.completed and closes.slots < waits.slots - 100, (closes.slots, waits.slots)
