@@ -485,6 +485,16 @@ class SensingConfig(_Validated):
     cells; a cell looked at once keeps its detection); off without false alarms
     (``false_alarm_probability = 0``: every detection is certain)."""
 
+    @property
+    def exact(self) -> bool:
+        """True for the perfect sensor (``model = "none"``).
+
+        The twin then holds the true city wherever it has looked. Outside this module
+        nothing reads the model's name: ``skytwin.twin.occupancy.make_twin`` builds the
+        twin class for it, and the class answers for itself (``TwinMap.exact``).
+        """
+        return self.model == "none"
+
     def _check(self) -> None:
         if self.model not in SENSING_MODELS:
             raise ConfigError(

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from skytwin.env.lawn import METRIC_NAMES as METRIC_KEYS
+from skytwin.twin.occupancy import OccupancyTwin
 
 EXTRA_COUNTS = (
     "substitutions", "substitutions_boundary", "substitutions_obstacle", "clamps",
@@ -20,8 +21,8 @@ EXTRA_COUNTS = (
 )  # fmt: skip
 """Per-mission counts some envs report in ``info``, kept in a mission's metrics
 (``rule_fallbacks``: :mod:`skytwin.env.residual`)."""
-SENSING_KEYS = ("spurious_vetoes", "map_precision", "map_recall")
-"""Per-mission numbers of noisy sensing (``sensing.model = "isac"``), kept when present."""
+SENSING_KEYS = OccupancyTwin.metric_keys
+"""Per-mission numbers of noisy sensing (``OccupancyTwin.metrics``), kept when present."""
 
 
 def fly(env: Any, policy: Any, scene: Any, seed: int | None = None, on_step=None) -> dict:

@@ -54,9 +54,9 @@ from skytwin.energy import Propulsion
 from skytwin.radio.channel import large_scale_loss_db, rate_bps
 from skytwin.radio.fading import fading_power
 from skytwin.twin.occupancy import make_twin
-from skytwin.twin.sensing import grid_of, radius_per_altitude
+from skytwin.twin.footprint import grid_of, radius_per_altitude
 from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
-from skytwin.twin.twinmap import CoverageMap, TruthView, TwinMap, sense_and_cover
+from skytwin.twin.twinmap import CoverageMap, TruthView, TwinMap
 from skytwin.world.city import height_map_m
 from skytwin.world.geometry import line_of_sight
 from skytwin.world.kinematics import clamp_into_box, heading_rad, move_floats
@@ -150,7 +150,6 @@ class Simulator:
         self.true_height_m.setflags(write=False)
         self._twin = make_twin(cfg, grid, self.true_height_m, rng)
         self.truth_view = TruthView(self.true_height_m)
-        self._noisy = cfg.sensing.model != "none"
         self._coverage = CoverageMap(grid)
         self._users = [tuple(u) for u in scene.users_m.tolist()]
         self._need_bit = cfg.mission.data_mbit * 1e6
@@ -307,7 +306,7 @@ class Simulator:
             self.averted_total += 1
             if (  # counted (and reported) for noisy sensing only
                 shield
-                and self._noisy
+                and not self._twin.exact
                 and not self._shield.leaves_area(q)
                 and not self._crash_index.segment_hits(p, q)
             ):
@@ -325,21 +324,16 @@ class Simulator:
         return averted, crash
 
     def _sense_and_cover(self) -> tuple[int, int]:
-        """Step 6: reveal the sensing footprint, mark the communication footprint.
+        """Step 6: the twin's look from here (``TwinMap.look``), the footprints marked.
 
-        One compiled pass does both. A UAV that did not move sees the same footprints
-        again, so nothing new is revealed or covered and the snapshot stays as it is.
+        A twin that sees nothing new from where it last looked (the perfect one) is not
+        asked again while the UAV stays, so the snapshot stays as it is.
         """
-        x, y, z = self._pos
-        if self._noisy:  # every slot's echo is a new look (skytwin.twin.occupancy)
-            self._twin.uav_m = self._pos
-            r_sen, r_com = z * self._sen_per_m, z * self._com_per_m
-            return self._twin.sense(x, y, r_sen), self._coverage.cover(x, y, r_com)
-        if self._sensed_at == self._pos:
+        if self._sensed_at == self._pos and not self._twin.looks_every_slot:
             return 0, 0
         self._sensed_at = self._pos
-        r_sen, r_com = z * self._sen_per_m, z * self._com_per_m
-        return sense_and_cover(self._twin, self._coverage, x, y, r_sen, r_com)
+        z = self._pos[2]
+        return self._twin.look(self._pos, z * self._sen_per_m, z * self._com_per_m, self._coverage)
 
     def _dist_to(self, user: int, pos: tuple) -> float:
         return math.dist(pos, self._users[user]) if user >= 0 else math.nan

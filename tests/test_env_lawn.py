@@ -212,7 +212,7 @@ def test_nan_action_and_bad_options_raise():
 
 
 def test_state_disks_are_the_simulators_footprints():
-    from skytwin.twin.sensing import disk_mask
+    from skytwin.twin.footprint import disk_mask
 
     env = LawnEnv(shield="snapshot")
     env.reset(seed=2)

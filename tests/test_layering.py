@@ -141,3 +141,32 @@ def test_the_registry_and_the_policy_loader_load_no_torch_on_import():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def _model_name_reads(tree: ast.AST) -> list[int]:
+    """Lines reading ``<x>.sensing.model`` outside an f-string (an error text may name it)."""
+    in_text = {id(n) for s in ast.walk(tree) if isinstance(s, ast.JoinedStr) for n in ast.walk(s)}
+    return [
+        node.lineno
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute)
+        and node.attr == "model"
+        and isinstance(node.value, ast.Attribute)
+        and node.value.attr == "sensing"
+        and id(node) not in in_text
+    ]
+
+
+def test_only_the_config_reads_the_sensing_models_name():
+    """Sensing is a type (issue 38): each twin class answers for itself (``exact``,
+    ``look``, ``metrics``); only ``config.py`` (and ``make_twin``'s choice through
+    ``SensingConfig.exact``) knows the names."""
+    reads = {
+        str(path.relative_to(PKG)): lines
+        for path in sorted(PKG.rglob("*.py"))
+        if path.name != "config.py"
+        and (lines := _model_name_reads(ast.parse(path.read_text(encoding="utf-8"))))
+    }
+    assert reads == {}
+    planted = ast.parse('if cfg.sensing.model == "none":\n    pass\nf"{cfg.sensing.model}"\n')
+    assert _model_name_reads(planted) == [1]  # the test would catch a new dispatch

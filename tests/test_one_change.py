@@ -10,7 +10,7 @@ from skytwin.env.lawn import LawnEnv
 from skytwin.env.observation import disk_full
 from skytwin.env.progress_reward import APPROACH_WEIGHT, ApproachForR5, paper_with_approach
 from skytwin.env.veto_flag import VetoInState
-from skytwin.twin.sensing import sensing_radius_m
+from skytwin.twin.footprint import sensing_radius_m
 
 CFG = Config()
 UP_AT_CEILING = np.array([1.0, -1.0, 0.0], dtype=np.float32)  # full speed straight up

@@ -7,7 +7,7 @@ import pytest
 from skytwin.config import Config
 from skytwin.radio.channel import bs_uav_rate_bps, uav_gu_rates_bps
 from skytwin.simulator import SHIELD_MODES, Simulator, SlotOutcome
-from skytwin.twin.sensing import disk_mask
+from skytwin.twin.footprint import disk_mask
 from skytwin.world.city import height_map_m, scene_from_seed
 from skytwin.world.geometry import segments_hit_boxes
 from skytwin.world.kinematics import propose_move

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from skytwin.config import Config
-from skytwin.twin.sensing import disk_mask, grid_of, sensing_radius_m
+from skytwin.twin.footprint import disk_mask, grid_of, sensing_radius_m
 from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
 from skytwin.twin.twinmap import CoverageMap, TwinMap, sense_and_cover
 from skytwin.world.city import height_map_m, scene_from_seed

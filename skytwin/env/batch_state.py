@@ -32,7 +32,7 @@ from skytwin.env.ego_state import (
     ego_dim,
 )
 from skytwin.env.observation import apf_map, apf_patches
-from skytwin.twin.sensing import centre_range, radius_per_altitude
+from skytwin.twin.footprint import centre_range, radius_per_altitude
 
 
 class BatchMaps:

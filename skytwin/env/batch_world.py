@@ -35,7 +35,7 @@ from skytwin.env.substitute import TURNS
 from skytwin.radio.channel import large_scale_loss_db, rate_bps
 from skytwin.radio.fading import _rician_from_normals
 from skytwin.simulator import _check_schedule
-from skytwin.twin.sensing import grid_of, radius_per_altitude
+from skytwin.twin.footprint import grid_of, radius_per_altitude
 from skytwin.twin.shield import ESCAPE_TOL_M, SHIELD_MODES, _window_max_height
 from skytwin.twin.twinmap import _sense_cover_kernel
 from skytwin.world.city import height_map_m
@@ -88,7 +88,7 @@ class BatchWorld:
     """
 
     def __init__(self, cfg: Config, num_envs: int, shield_mode: str) -> None:
-        if cfg.sensing.model != "none":
+        if not cfg.sensing.exact:
             raise ValueError(
                 f"sensing.model = {cfg.sensing.model!r} is not batched yet; the batched env"
                 " has perfect sensing only (sensing.model = 'none')"

@@ -327,25 +327,13 @@ class LawnEnv(gym.Env):
         } | self._sensing_metrics()
 
     def _sensing_metrics(self) -> dict[str, Any]:
-        """Noisy sensing's numbers (``sensing.model = "isac"``; none otherwise).
+        """The twin's own numbers (``TwinMap.metrics``).
 
-        Vetoes for obstacles that are not there, and the occupancy map's precision and
-        recall (``skytwin.twin.occupancy.map_quality``).
+        None for perfect sensing; for noisy sensing the spurious vetoes and the occupancy
+        map's precision and recall.
         """
         sim = self.sim
-        if self.cfg.sensing.model == "none":
-            return {}
-        from skytwin.twin.occupancy import map_quality
-
-        twin = sim.twin
-        precision, recall = (
-            map_quality(twin, sim.true_height_m) if hasattr(twin, "looks") else (1, 1)
-        )
-        return {
-            "spurious_vetoes": int(sim.spurious_vetoes_total),
-            "map_precision": precision,
-            "map_recall": recall,
-        }
+        return sim.twin.metrics(sim.true_height_m, sim.spurious_vetoes_total)
 
     def render(self) -> np.ndarray | None:
         """An (H, W, 3) uint8 top view when ``render_mode == "rgb_array"``, else None."""

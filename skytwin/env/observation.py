@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from skytwin.config import Config
-from skytwin.twin.sensing import grid_of, radius_per_altitude
+from skytwin.twin.footprint import grid_of, radius_per_altitude
 
 _Window = tuple[slice, slice]
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw
 
-from skytwin.twin.sensing import comm_footprint_radius_m, sensing_radius_m
+from skytwin.twin.footprint import comm_footprint_radius_m, sensing_radius_m
 
 TRUE_FILL = (226, 226, 226)
 TRUE_EDGE = (190, 190, 190)

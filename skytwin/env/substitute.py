@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from skytwin.config import Config
-from skytwin.twin.sensing import grid_of
+from skytwin.twin.footprint import grid_of
 from skytwin.twin.shield import Shield
 from skytwin.world.kinematics import clamp_into_box, heading_rad, propose_move
 
@@ -116,7 +116,7 @@ class SafeSubstitution(gym.Wrapper):
         safe = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
         reason = self.unsafe_reason(p, safe)  # the move is checked once when it is safe
         if reason is not None:
-            if reason == "obstacle" and self._cfg.sensing.model != "none":
+            if reason == "obstacle" and not self.env.unwrapped.sim.twin.exact:
                 self._count_spurious(p, safe)  # reported only for noisy sensing
             safe = self.safe_action(action)
             self.counts["substitutions"] += 1

@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from skytwin.env.observation import disk_full
-from skytwin.twin.sensing import sensing_radius_m
+from skytwin.twin.footprint import sensing_radius_m
 
 
 def flag_veto(obs: np.ndarray, cfg: Any, position_m: np.ndarray) -> np.ndarray:

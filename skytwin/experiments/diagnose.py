@@ -166,7 +166,7 @@ def _cells_of(box_min, box_max, cfg: Config) -> tuple[slice, slice]:
 
 def crashes(name: str, indices: range, cfg: Config | None = None) -> dict:
     """Every crash of ``name`` on held-out cities ``indices``, as described above."""
-    from skytwin.twin.sensing import sensing_radius_m
+    from skytwin.twin.footprint import sensing_radius_m
 
     cfg = cfg or Config()
     method = get_method(name)

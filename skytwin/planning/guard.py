@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from skytwin.config import Config
-from skytwin.twin.sensing import grid_of
+from skytwin.twin.footprint import grid_of
 from skytwin.twin.shield import Shield
 from skytwin.world.kinematics import displacement_to_action, slot_displacement_m
 

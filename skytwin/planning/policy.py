@@ -59,7 +59,7 @@ class OraclePlanner:
 
     def candidates(self, sim: Any) -> list[Candidate]:
         """The portfolio for ``sim``'s episode (full-map versions with noise-free sensing)."""
-        exact = sim.cfg.sensing.model == "none"
+        exact = sim.twin.exact
         plan = lambda: OwnPlan(self.cfg, **self.plan_kwargs)  # noqa: E731
         replanners = {name: _maker(name, self.cfg) for name in REPLANNERS}
         return portfolio(plan, sim.shield_mode, exact, self.cfg, True, replanners)

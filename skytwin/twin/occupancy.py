@@ -50,13 +50,14 @@ the perfect twin cell for cell (a test holds them equal).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.ndimage import binary_dilation
 
 from skytwin.config import Config, SensingConfig
-from skytwin.twin.sensing import Grid
-from skytwin.twin.twinmap import TwinMap
+from skytwin.twin.footprint import Grid
+from skytwin.twin.twinmap import CoverageMap, TwinMap
 
 ALONE_HITS = 3
 """Detections that hold a cell occupied without a neighbour's support."""
@@ -145,6 +146,10 @@ class OccupancyTwin(TwinMap):
         rng: the sensing draws (its own stream, so the fading draws stay as they are).
     """
 
+    exact = False
+    looks_every_slot = True  # every slot's echo is a new look, moved or not
+    metric_keys = ("spurious_vetoes", "map_precision", "map_recall")
+
     def __init__(
         self,
         grid: Grid,
@@ -174,6 +179,27 @@ class OccupancyTwin(TwinMap):
         self._free = logit(sensing.free_probability)
         self._support = sensing.neighbour_support and sensing.false_alarm_probability > 0
         self.uav_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def look(
+        self,
+        uav_m: tuple[float, float, float],
+        r_sen_m: float,
+        r_com_m: float,
+        coverage: CoverageMap,
+    ) -> tuple[int, int]:
+        """One slot's echo from ``uav_m`` fused into the map, and the coverage marked."""
+        self.uav_m = uav_m
+        x, y = uav_m[0], uav_m[1]
+        return self.sense(x, y, r_sen_m), coverage.cover(x, y, r_com_m)
+
+    def metrics(self, true_height_m: np.ndarray, spurious_vetoes: int) -> dict[str, Any]:
+        """Vetoes for obstacles that are not there, and the map's precision and recall."""
+        precision, recall = map_quality(self, true_height_m)
+        return {
+            "spurious_vetoes": int(spurious_vetoes),
+            "map_precision": precision,
+            "map_recall": recall,
+        }
 
     @property
     def snapshot_source_m(self) -> np.ndarray:
@@ -252,7 +278,7 @@ def make_twin(
     The occupancy twin draws from a stream spawned off ``rng``, which leaves ``rng``'s
     own draws (the fading) as they are.
     """
-    if cfg.sensing.model == "none":
+    if cfg.sensing.exact:
         return TwinMap(grid, true_height_m)
     return OccupancyTwin(grid, true_height_m, cfg.sensing, cfg.area.height_m, rng.spawn(1)[0])
 

@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit
 
 from skytwin.config import Config
-from skytwin.twin.sensing import Grid, edge_range
+from skytwin.twin.footprint import Grid, edge_range
 from skytwin.twin.twinmap import TwinMap
 from skytwin.world.geometry import segments_hit_boxes
 

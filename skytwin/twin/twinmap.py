@@ -17,10 +17,12 @@ few hundred cells.
 
 from __future__ import annotations
 
+from typing import Any, ClassVar
+
 import numpy as np
 from numba import njit
 
-from skytwin.twin.sensing import Grid, Window, centre_range
+from skytwin.twin.footprint import Grid, Window, centre_range
 
 
 class TwinMap:
@@ -30,6 +32,13 @@ class TwinMap:
         grid: the cell geometry.
         true_height_m: (m, n) ground-truth heights [m]; read only where sensing reveals.
     """
+
+    exact: ClassVar[bool] = True
+    """The map is the true city wherever it has looked (a perfect sensor)."""
+    looks_every_slot: ClassVar[bool] = False
+    """False: a UAV that has not moved sees nothing new, so the simulator skips the look."""
+    metric_keys: ClassVar[tuple[str, ...]] = ()
+    """The per-mission numbers :meth:`metrics` reports (none for the perfect twin)."""
 
     def __init__(self, grid: Grid, true_height_m: np.ndarray) -> None:
         shape = (grid.m, grid.n)
@@ -52,6 +61,26 @@ class TwinMap:
             The number of cells newly added to the twin map.
         """
         return self.reveal(*self.grid.disk_window(x_m, y_m, radius_m))
+
+    def look(
+        self,
+        uav_m: tuple[float, float, float],
+        r_sen_m: float,
+        r_com_m: float,
+        coverage: CoverageMap,
+    ) -> tuple[int, int]:
+        """One slot's sensing from ``uav_m`` and its communication footprint on ``coverage``.
+
+        The one call the simulator makes (step 6); each twin class senses its own way.
+
+        Returns:
+            ``(revealed, covered)``: cells newly added to the twin map and newly covered.
+        """
+        return sense_and_cover(self, coverage, uav_m[0], uav_m[1], r_sen_m, r_com_m)
+
+    def metrics(self, true_height_m: np.ndarray, spurious_vetoes: int) -> dict[str, Any]:
+        """This twin's own per-mission numbers (``metric_keys``); the perfect twin has none."""
+        return {}
 
     def reveal(self, window: Window, mask: np.ndarray) -> int:
         """Reveal the cells of ``mask`` on ``window`` (a footprint cut from any window).
