@@ -20,7 +20,7 @@ matmul rate is measured in the same run, before each preset's updates.
 
 Batches: larger ones run at a higher share of the matmul rate (the same work in fewer,
 larger matrix products); ``skytwin train --envs N`` (N > 1) uses
-``method_run.VECTOR_BATCH``, and the JSON line says whether ``mlp`` reaches half the
+``spec.VECTOR_BATCH``, and the JSON line says whether ``mlp`` reaches half the
 matmul rate there (issue 36's target). Fewer updates are timed at larger batches
 (``--updates`` x 256 / batch, at least 1).
 
@@ -45,7 +45,7 @@ from gymnasium import spaces
 from skytwin.agents import ReplayBuffer, TD3Agent, n_parameters
 from skytwin.config import TD3Config
 from skytwin.env.ego_state import ego_dim
-from skytwin.learning.loop import available_cores
+from skytwin.threads import available_cores
 
 MAPS = spaces.Box(-1.0, 1.0, (2, 100, 100), np.float32)
 EGO = spaces.Box(-1.0, 1.0, (ego_dim(),), np.float32)
@@ -207,7 +207,7 @@ def shares_by_batch(results: list[dict]) -> dict[str, float]:
 
 def vector_target(results: list[dict]) -> dict:
     """Whether ``mlp`` reaches half the matmul rate on CPU at the batch of ``--envs`` > 1."""
-    from skytwin.learning.method_run import VECTOR_BATCH
+    from skytwin.learning.spec import VECTOR_BATCH
 
     shares = [
         r["share_of_matmul_rate"]

@@ -399,7 +399,7 @@ class TD3Config(_Validated):
     alpha Q / mean|Q| - (pi(s) - a)^2 over the batch's actions a; 0 is plain TD3. A run with
     a teacher uses ``TEACHER_BC_ALPHA`` (2.5, the paper's value) when this is 0."""
     clone_updates: int = _rng(3000, 0, 10**7)
-    """With a teacher (``skytwin.learning.loop.Learner``): when learning starts, this many
+    """With a teacher (``skytwin.learning.learner.Learner``): when learning starts, this many
     mini-batch steps fit the actor to the teacher's actions in the buffer, then as many
     critic-only updates evaluate it, before the usual TD3 updates; unused without one."""
 

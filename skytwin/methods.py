@@ -91,7 +91,7 @@ class Method:
         rule: a scripted method's rule (a key of :data:`RULES`) instead of a fixed action.
         teacher: a learned method's teacher (a key of :data:`RULES`): its first
             ``td3.learning_starts`` steps fly the rule plus exploration noise instead of
-            uniform random actions (ours; :class:`skytwin.learning.loop.Learner`).
+            uniform random actions (ours; :class:`skytwin.learning.learner.Learner`).
         reward: what the agent is trained on: ``"paper"`` (the squashed g(r1..r6) + r7)
             or ``"progress"`` / ``"progress-time"`` (:mod:`skytwin.env.progress_reward`,
             ours: linear in data delivered, distance closed and slots spent, with 0.05 or

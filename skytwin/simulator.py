@@ -53,8 +53,8 @@ from skytwin.config import Config
 from skytwin.energy import Propulsion
 from skytwin.radio.channel import large_scale_loss_db, rate_bps
 from skytwin.radio.fading import fading_power
-from skytwin.twin.occupancy import make_twin
 from skytwin.twin.footprint import grid_of, radius_per_altitude
+from skytwin.twin.occupancy import make_twin
 from skytwin.twin.shield import SHIELD_MODES, BoxIndex, Shield
 from skytwin.twin.twinmap import CoverageMap, TruthView, TwinMap
 from skytwin.world.city import height_map_m

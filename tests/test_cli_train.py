@@ -89,7 +89,7 @@ def test_train_then_resume(tmp_path):
 
     # selection flies both policies on validation cities; shipping follows its choice
     from skytwin.config import load_config
-    from skytwin.learning.method_run import select_policy, ship_run
+    from skytwin.learning.shipping import select_policy, ship_run
 
     selection = select_policy("dt-td3-ego", out, cities=2, workers=1, cfg=load_config(config))
     assert set(selection["candidates"]) == {"policy.pt", "policy_last.pt"}
@@ -104,7 +104,7 @@ def test_train_then_resume(tmp_path):
     assert shipped["steps"] == 120 and shipped["finished"] is True
     assert shipped["selection"] == {"chosen": "policy_last.pt"}
     assert json.loads((models / "my-method.json").read_text()) == shipped
-    from skytwin.learning.method_run import TrainingError
+    from skytwin.learning.learner import TrainingError
 
     with pytest.raises(TrainingError, match="already shipped"):  # a shipped model stays
         ship_run("my-method", out, models, tmp_path / "logs")

@@ -7,8 +7,8 @@ import pytest
 from scipy.stats import binomtest
 
 from skytwin.config import Config, ConfigError, SensingConfig
-from skytwin.twin.occupancy import OccupancyTwin, detect, log_odds_steps, logit
 from skytwin.twin.footprint import grid_of
+from skytwin.twin.occupancy import OccupancyTwin, detect, log_odds_steps, logit
 from skytwin.twin.twinmap import TwinMap
 from skytwin.world.city import height_map_m, scene_from_seed
 

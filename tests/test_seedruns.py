@@ -16,7 +16,6 @@ from skytwin.experiments.runstats import (
     iqm_interval,
     performance_profile,
 )
-from skytwin.learning.method_run import RunSpec
 from skytwin.learning.seed_runs import (
     evaluate_runs,
     first_step_at,
@@ -26,6 +25,7 @@ from skytwin.learning.seed_runs import (
     ship_seeds,
     train_seeds,
 )
+from skytwin.learning.spec import RunSpec
 from skytwin.methods import get_method
 
 CFG = Config().override({"slot.max_slots": 20})

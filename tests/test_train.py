@@ -11,15 +11,9 @@ import torch
 from skytwin.agents import CheckpointError, TD3Agent, load_checkpoint
 from skytwin.agents.logbook import flatten_numeric
 from skytwin.config import ConfigError, TD3Config
-from skytwin.learning.loop import (
-    RunConfig,
-    TrainingDivergedError,
-    available_cores,
-    evaluate,
-    set_torch_threads,
-    to_env_action,
-    train,
-)
+from skytwin.learning.learner import TrainingDivergedError, to_env_action
+from skytwin.learning.loop import RunConfig, evaluate, train
+from skytwin.threads import available_cores, set_torch_threads
 
 TD3 = TD3Config(lr=1e-3, buffer_size=5_000, batch_size=32, learning_starts=100, gamma=0.98)
 RUN = RunConfig(
@@ -223,7 +217,7 @@ def test_a_teacher_flies_the_first_steps_and_the_actor_the_rest():
     """Before learning_starts the behaviour is the teacher's action plus the exploration
     noise (the noise's standard deviation measured); from then on, the actor's, which
     learning starts by fitting to the teacher."""
-    from skytwin.learning.loop import Learner
+    from skytwin.learning.learner import Learner
 
     class Teacher:
         resets = 0

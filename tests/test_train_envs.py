@@ -19,8 +19,9 @@ from gymnasium.vector import VectorWrapper
 from skytwin.agents import TD3Agent
 from skytwin.config import Config, TD3Config
 from skytwin.env.factory import make_env, make_vec_env
-from skytwin.learning.loop import Learner, updates_due
-from skytwin.learning.method_run import RunSpec, train_method
+from skytwin.learning.learner import Learner, updates_due
+from skytwin.learning.method_run import train_method
+from skytwin.learning.spec import RunSpec
 from skytwin.methods import get_method
 
 N = 4
@@ -158,7 +159,7 @@ def test_a_run_on_n_envs_records_resumes_and_refuses_another_n(tmp_path):
     rows = _rows(out / "train.csv")
     assert [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
     assert len(rows) > done and int(rows[-1]["step"]) <= 320
-    from skytwin.learning.loop import TrainingError
+    from skytwin.learning.learner import TrainingError
 
     with pytest.raises(TrainingError, match=f"trained with --envs {N}"):
         train_method(method, _spec(steps=400), out, resume=True, cfg=cfg)

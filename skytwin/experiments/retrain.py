@@ -2,7 +2,7 @@
 
 Each method trains as its shipped policy was trained (the run record in
 ``models/<method>.json``: steps, seed, preset, update frequency, wall-time cap, ...; the defaults of
-:class:`skytwin.learning.method_run.RunSpec` where there is no record), ``steps`` overriding the
+:class:`skytwin.learning.spec.RunSpec` where there is no record), ``steps`` overriding the
 length. Runs go to ``runs/reproduce/<method>/`` and train in parallel on the budget's
 backend (one method per worker, one torch thread each); a run folder that already
 holds a checkpoint is resumed, so an interrupted ``--retrain`` picks up where it
@@ -34,7 +34,7 @@ def shipped_spec(method: str, steps: int | None = None) -> Any:
     With ``steps`` at or below the run's learning starts (a quick retrain), learning
     starts after half of them: a run without an update is refused (issue 24).
     """
-    from skytwin.learning.method_run import RunSpec
+    from skytwin.learning.spec import RunSpec
 
     path = MODELS_DIR / f"{method}.json"
     record = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
@@ -53,7 +53,7 @@ def shipped_spec(method: str, steps: int | None = None) -> Any:
 
 
 def _run_record(record: dict) -> dict:
-    """The RunSpec fields of a ``models/<method>.json`` (``method_run.ship_run``)."""
+    """The RunSpec fields of a ``models/<method>.json`` (``shipping.ship_run``)."""
     for holder in (record.get("run"), record.get("policy_meta"), record):
         if isinstance(holder, dict) and isinstance(holder.get("run"), dict):
             return holder["run"]

@@ -60,13 +60,9 @@ def train(
 ) -> None:
     """Train a learned method on freshly generated cities; writes policy.pt and policy.json."""
     from skytwin.config import ConfigError
-    from skytwin.learning.method_run import (
-        RunSpec,
-        TrainingError,
-        TrainingInterruptedError,
-        outcome,
-        train_method,
-    )
+    from skytwin.learning.learner import TrainingError
+    from skytwin.learning.method_run import TrainingInterruptedError, outcome, train_method
+    from skytwin.learning.spec import RunSpec
 
     m = _method_or_fail(method)
     if not m.learned:
@@ -125,7 +121,8 @@ def _train_seeds(m, spec, seeds: str, out: str, cfg, resume: bool, where: tuple)
 
     from skytwin.config import ConfigError
     from skytwin.evaluate import parse_seeds
-    from skytwin.learning.method_run import TrainingError, check_steps
+    from skytwin.learning.learner import TrainingError
+    from skytwin.learning.resume import check_steps
     from skytwin.learning.seed_runs import train_seeds
 
     try:

@@ -22,7 +22,7 @@ use k > 1 for the conv presets, whose updates dominate the CPU time. ``utd`` say
 same as a ratio: gradient updates per env step (1 / k; None: ``1 / train_freq``).
 
 ``envs`` = N > 1 trains on ``skytwin.env.factory.make_vec_env``'s N missions stepped together
-(:meth:`skytwin.learning.loop.Learner.vector_step`): a vector step counts N env steps,
+(:meth:`skytwin.learning.learner.Learner.vector_step`): a vector step counts N env steps,
 stores the transitions of the missions that flew (a mission's reset step after its end
 stores none) and takes ``N x utd`` updates (fractions carried over), with the batch
 ``VECTOR_BATCH`` and the ratio ``VECTOR_UTD`` unless given (the same gradient samples per
@@ -55,7 +55,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from skytwin.agents.checkpoint import save_checkpoint, save_policy
 from skytwin.agents.logbook import (
@@ -69,85 +68,28 @@ from skytwin.agents.logbook import (
     episode_row,
 )
 from skytwin.config import Config, to_dict
-from skytwin.learning.loop import Learner, TrainingDivergedError, TrainingError
+from skytwin.learning.learner import Learner, TrainingDivergedError, TrainingError
+from skytwin.learning.resume import (
+    check_envs,
+    check_resume,
+    check_steps,
+    resume_state,
+    resumed_spec,
+    run_identity,
+    saved_identity,
+)
+from skytwin.learning.spec import RunSpec, td3_config
 from skytwin.methods import Method
-from skytwin.seeds import VALIDATION_SEED_BASE, split_base
+from skytwin.seeds import split_base
 from skytwin.threads import set_torch_threads
 
 VALIDATION_EPISODES = 10
-SELECTION_CITIES = 30
-POLICY_FILES = ("policy.pt", "policy_last.pt")
 REFILL_STEPS = 1000
 MAX_STORED_BUFFER_BYTES = 600 * 1024**2
-VECTOR_BATCH = 1024
-"""The mini-batch of a run with ``envs`` > 1: ``mlp`` updates there ran at 70 % of the
-machine's matmul rate, at 61 % at batch 256 (results/benchmarks/td3_update_batches.json)."""
-VECTOR_UTD = 0.25
-"""Updates per env step of a run with ``envs`` > 1: ``VECTOR_BATCH x VECTOR_UTD`` = 256
-sampled transitions per env step, as one env at batch 256 and one update a step."""
 
 
 class TrainingInterruptedError(TrainingError):
     """The run was stopped (Ctrl-C); the message says where its checkpoint is."""
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """How long and how to train (every field is recorded in ``policy.json``)."""
-
-    steps: int = 100_000
-    seed: int = 0
-    preset: str = "compact"
-    train_freq: int = 1
-    buffer_size: int | None = None
-    learning_starts: int | None = None
-    batch_size: int | None = None
-    max_minutes: float | None = None
-    eval_every: int = 20
-    checkpoint_every: int = 10
-    threads: int = 1
-    compile_networks: bool = False
-    envs: int = 1
-    utd: float | None = None
-
-    def __post_init__(self) -> None:
-        """Refuse a cap of 0 minutes, envs or batch < 1, utd <= 0 or utd with a train_freq.
-
-        A wall-time cap of 0 would ship an untrained policy; utd and train_freq both set
-        the update rate.
-        """
-        if self.max_minutes is not None and not self.max_minutes > 0:
-            raise ValueError(
-                f"--max-minutes {self.max_minutes:g}: the wall-time cap must be > 0 minutes; "
-                "leave it out for none"
-            )
-        if not (isinstance(self.envs, int) and self.envs >= 1):
-            raise ValueError(f"--envs {self.envs!r}: the number of envs must be an integer >= 1")
-        if self.batch_size is not None and not self.batch_size >= 1:
-            raise ValueError(f"--batch-size {self.batch_size!r}: the mini-batch must be >= 1")
-        if self.utd is not None and not (math.isfinite(self.utd) and self.utd > 0):
-            raise ValueError(
-                f"--utd {self.utd!r}: updates per env step must be a finite number > 0"
-            )
-        if self.utd is not None and self.train_freq != 1:
-            raise ValueError(
-                f"--utd {self.utd:g} and --train-freq {self.train_freq}: both set the update"
-                f" rate; give one (--utd {1 / self.train_freq:g} is --train-freq {self.train_freq})"
-            )
-
-    @property
-    def rate(self) -> float | None:
-        """The updates per env step the run takes (None: ``1 / train_freq``)."""
-        if self.utd is None and self.envs > 1 and self.train_freq == 1:
-            return VECTOR_UTD
-        return self.utd
-
-    def record(self) -> dict[str, Any]:
-        """The spec as ``policy.json`` records it (``envs`` and ``utd`` when not 1 env's)."""
-        spec = dataclasses.asdict(self)
-        if self.envs == 1 and self.utd is None:
-            del spec["envs"], spec["utd"]  # the records of one env stay as they were
-        return spec
 
 
 @dataclass
@@ -155,27 +97,6 @@ class _Counters:
     episode: int = 0
     wall_s: float = 0.0
     best_score: tuple = (-math.inf, -math.inf)
-
-
-TEACHER_BC_ALPHA = 2.5
-"""TD3+BC's alpha for a run with a teacher (the value of Fujimoto and Gu, 2021): without
-it, plain TD3 updates after the cloning lose the clone (results/REPORT.md, issue 21)."""
-
-
-def td3_config(method: Method, spec: RunSpec, cfg: Config) -> Any:
-    """The agent's hyper-parameters: the paper's, DDPG's variant, the run's sizes."""
-    from skytwin.agents.td3 import ddpg_config
-
-    td3 = cfg.td3
-    changes = {"buffer_size": spec.buffer_size or td3.buffer_size}
-    if spec.learning_starts is not None:
-        changes["learning_starts"] = spec.learning_starts
-    if spec.batch_size is not None or spec.envs > 1:
-        changes["batch_size"] = spec.batch_size or VECTOR_BATCH
-    if method.taught and td3.bc_alpha == 0:
-        changes["bc_alpha"] = TEACHER_BC_ALPHA
-    td3 = dataclasses.replace(td3, **changes)
-    return ddpg_config(td3) if method.algo == "ddpg" else td3
 
 
 class _Run:
@@ -291,7 +212,7 @@ class _Run:
     def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
         """One training episode on a fresh city; its CSV row and its last losses.
 
-        The episode is :meth:`skytwin.learning.loop.Learner.episode`, cut at the run's steps.
+        The episode is :meth:`skytwin.learning.learner.Learner.episode`, cut at the run's steps.
         """
         from skytwin.agents.td3 import NonFiniteLossError
 
@@ -358,80 +279,6 @@ def _out_of_time(run: _Run, started: float, base_s: float) -> bool:
     return limit is not None and run.counters.wall_s >= 60.0 * limit
 
 
-def run_identity(method: Method, spec: RunSpec, cfg: Config) -> dict[str, Any]:
-    """What a resumed run must share with the run it continues: method, seed, config."""
-    return {"method": method.name, "seed": spec.seed, "config": to_dict(cfg)}
-
-
-def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
-    if not isinstance(tree, dict):
-        return {prefix: tree}
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        out |= _flat(value, f"{prefix}.{key}" if prefix else str(key))
-    return out
-
-
-def identity_changes(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
-    """The fields where two :func:`run_identity` records differ, as ``"name: a -> b"``."""
-    old, new = _flat(saved), _flat(now)
-    return [
-        f"{key}: {old.get(key)!r} -> {new.get(key)!r}"
-        for key in sorted(old.keys() | new.keys())
-        if old.get(key) != new.get(key)
-    ]
-
-
-def _resume_state(out: Path) -> dict[str, Any]:
-    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
-
-    try:
-        return load_checkpoint(out / CHECKPOINT, required=("agent", "counters"))
-    except CheckpointError as err:
-        raise TrainingError(f"cannot resume: {err}") from err
-
-
-def _saved_identity(state: dict[str, Any], out: Path) -> dict[str, Any] | None:
-    """The checkpoint's identity (older checkpoints: from ``policy_last.pt``'s record)."""
-    if "identity" in state:
-        return state["identity"]
-    from skytwin.agents.checkpoint import CheckpointError, load_checkpoint
-
-    try:
-        meta = load_checkpoint(out / "policy_last.pt", required=("meta",))["meta"]
-    except CheckpointError:
-        return None
-    return {"method": meta.get("method"), "seed": meta.get("seed"), "config": meta.get("config")}
-
-
-def _check_resume(
-    saved: dict[str, Any] | None, now: dict[str, Any], out: Path, allow_changes: bool
-) -> list[str]:
-    """Refuse to resume another method's run, or (unless allowed) other settings."""
-    if saved is None:
-        return []
-    if saved["method"] != now["method"]:
-        raise TrainingError(
-            f"cannot resume: the run in {out} belongs to method {saved['method']!r}, not "
-            f"{now['method']!r}; pass --method {saved['method']} or choose another --out"
-        )
-    changes = identity_changes(saved, now)
-    if changes and not allow_changes:
-        raise TrainingError(
-            f"cannot resume: the run in {out} was started with other settings "
-            f"({'; '.join(changes)}); pass the same --seed and --config, or --allow-changes "
-            "to resume anyway (recorded in policy.json)"
-        )
-    return changes
-
-
-def _resumed_spec(spec: RunSpec, state: dict[str, Any]) -> RunSpec:
-    """``spec`` with the buffer size and preset of the run being resumed."""
-    agent = state["agent"]
-    size = int(agent["cfg"]["buffer_size"])
-    return dataclasses.replace(spec, buffer_size=size, preset=agent["preset"])
-
-
 def train_method(
     method: Method,
     spec: RunSpec,
@@ -466,73 +313,22 @@ def train_method(
     out = named(out)
     if out.exists():
         prepare_dir(out)  # an existing file or unwritable folder: refused, nothing created
-    state = _resume_state(out) if resume else None
+    state = resume_state(out) if resume else None
     if state is not None:
         now = run_identity(method, spec, cfg)
-        changes = _check_resume(_saved_identity(state, out), now, out, allow_changes)
+        changes = check_resume(saved_identity(state, out), now, out, allow_changes)
     elif (out / CHECKPOINT).exists():
         raise TrainingError(f"{out} already holds a run; pass --resume or choose another --out")
     check_steps(method, spec, cfg, state, out)
     check_envs(method, spec, cfg, state, out)
     out = prepare_dir(out)  # every check passed: only now is the folder made
     if state is not None:
-        spec = _resumed_spec(spec, state)
+        spec = resumed_spec(spec, state)
     try:
         with RunLock(out):
             return _train_locked(method, spec, out, cfg, state, changes)
     except RunLockedError as err:
         raise TrainingError(str(err)) from None
-
-
-def check_steps(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> None:
-    """Refuse a run that would take no update, or a resume already at ``spec.steps``."""
-    if state is not None:
-        step = int(state["counters"]["step"])
-        if spec.steps <= step:
-            raise TrainingError(
-                f"--steps {spec.steps}: the run in {out} is already at step {step}; pass "
-                f"--steps above it to go on"
-            )
-        _check_cap_left(spec, float(state["counters"]["wall_s"]), out)
-        return
-    starts = td3_config(method, spec, cfg).learning_starts
-    if spec.steps <= starts:
-        raise TrainingError(
-            f"--steps {spec.steps} <= learning starts {starts}: the run would take no update; "
-            f"pass more --steps or a smaller --learning-starts"
-        )
-
-
-def check_envs(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> None:
-    """Refuse ``envs`` > 1 for what the batched env cannot fly, or a resume at another N."""
-    if state is not None and int(state.get("envs", 1)) != spec.envs:
-        saved = int(state.get("envs", 1))
-        raise TrainingError(
-            f"--envs {spec.envs}: the run in {out} was trained with --envs {saved} (its buffer"
-            f" and streams are laid out for that); pass --envs {saved}"
-        )
-    if spec.envs == 1:
-        return
-    if method.teacher:
-        raise TrainingError(
-            f"--envs {spec.envs}: {method.name} is taught by the {method.teacher!r} rule, which "
-            "acts on one env; train it with --envs 1"
-        )
-    from skytwin.env.factory import make_vec_env
-
-    try:
-        make_vec_env(method, cfg, 1).close()
-    except ValueError as err:
-        raise TrainingError(f"--envs {spec.envs}: {method.name}: {err}") from None
-
-
-def _check_cap_left(spec: RunSpec, wall_s: float, out: Path) -> None:
-    """Refuse a resume whose ``--max-minutes`` the run has already spent (no step would run)."""
-    if spec.max_minutes is not None and wall_s >= 60.0 * spec.max_minutes:
-        raise TrainingError(
-            f"--max-minutes {spec.max_minutes:g}: the run in {out} has already trained "
-            f"{wall_s / 60:.1f} min (the cap counts the whole run); raise it or leave it out"
-        )
 
 
 def _train_locked(method, spec, out: Path, cfg: Config, state, changes) -> dict[str, Any]:
@@ -675,101 +471,3 @@ class _Progress:
 
     def close(self) -> None:
         self.bar.close()
-
-
-def select_policy(
-    method: str,
-    run_dir: str | Path,
-    cities: int = SELECTION_CITIES,
-    workers: int | None = None,
-    cfg: Config | None = None,
-) -> dict[str, Any]:
-    """Choose between a run's best-validated and last policy on more validation cities.
-
-    The in-training validation sees only ``VALIDATION_EPISODES`` cities, so its best
-    policy can be a lucky draw. This flies both ``policy.pt`` and ``policy_last.pt`` on
-    ``cities`` validation cities ``scene_from_seed(cfg, 3 * 10**6 + j)`` (disjoint from
-    the held-out evaluation set) and keeps the one with the higher completion rate, then
-    the shorter mean mission time. Writes ``selection.json`` in the run folder, which
-    :func:`ship_run` follows.
-
-    Returns:
-        ``{"chosen", "cities", "candidates": {file: aggregate}}``.
-    """
-    from skytwin.evaluate import HELDOUT_SEED_BASE, evaluate
-
-    run_dir = Path(run_dir)
-    first = VALIDATION_SEED_BASE - HELDOUT_SEED_BASE  # the same offset in every seed block
-    indices = range(first, first + cities)
-    candidates = {}
-    for name in (n for n in POLICY_FILES if (run_dir / n).exists()):
-        result = evaluate(method, cfg, indices, policy_path=run_dir / name, workers=workers)
-        candidates[name] = result["aggregate"]
-    if not candidates:
-        raise TrainingError(f"{run_dir} holds none of {POLICY_FILES}")
-
-    def score(name: str) -> tuple[float, float]:
-        agg = candidates[name]
-        return agg["completion_rate"], -(agg["mission_time_s_mean"] or math.inf)
-
-    record = {"chosen": max(candidates, key=score), "cities": cities, "candidates": candidates}
-    (run_dir / "selection.json").write_text(json.dumps(record, indent=2) + "\n", "utf-8")
-    return record
-
-
-def ship_run(
-    name: str,
-    run_dir: str | Path,
-    models_dir: str | Path = "models",
-    logs_dir: str | Path = "results/train",
-    overwrite: bool = False,
-) -> dict[str, Any]:
-    """Copy a run's deployable outputs into the repository.
-
-    A shipped ``models/<name>.pt`` is replaced only with ``overwrite=True``.
-
-    Writes ``models/<name>.pt`` (the run's ``policy.pt``, or the file its
-    ``selection.json`` chose (:func:`select_policy`): actor weights only),
-    ``models/<name>.json`` (how it was trained: the record stored in the policy file,
-    plus the run's final ``policy.json`` when the run has finished, and the run's
-    ``selection.json`` when a choice between its policies was made afterwards) and
-    ``results/train/<name>.csv`` / ``<name>_eval.csv`` (the per-episode and validation logs).
-
-    Returns:
-        The JSON record written.
-
-    Raises:
-        TrainingError: ``models/<name>.pt`` exists (without ``overwrite``), or the
-            run's selection names an unknown file.
-    """
-    import shutil
-
-    run_dir, models_dir, logs_dir = Path(run_dir), Path(models_dir), Path(logs_dir)
-    if (models_dir / f"{name}.pt").exists() and not overwrite:
-        raise TrainingError(
-            f"{models_dir / f'{name}.pt'} is already shipped; pass overwrite=True to replace it"
-        )
-    models_dir.mkdir(parents=True, exist_ok=True)
-    logs_dir.mkdir(parents=True, exist_ok=True)
-    selection = None
-    if (run_dir / "selection.json").exists():
-        selection = json.loads((run_dir / "selection.json").read_text("utf-8"))
-    chosen = (selection or {}).get("chosen", "policy.pt")
-    if chosen not in POLICY_FILES:
-        raise TrainingError(f"selection.json chose {chosen!r}; allowed: {POLICY_FILES}")
-    policy = torch.load(run_dir / chosen, map_location="cpu", weights_only=True)
-    final = run_dir / "policy.json"
-    record = {"policy_meta": policy["meta"], "finished": final.exists()}
-    if final.exists():
-        record["run"] = json.loads(final.read_text(encoding="utf-8"))
-    if selection is not None:
-        record["selection"] = selection
-    shutil.copyfile(run_dir / chosen, models_dir / f"{name}.pt")
-    for src, dst in (("train.csv", f"{name}.csv"), ("eval.csv", f"{name}_eval.csv")):
-        if (run_dir / src).exists():
-            shutil.copyfile(run_dir / src, logs_dir / dst)
-    summary = record.get("run", policy["meta"])
-    keys = ("method", "seed", "steps", "episodes", "updates", "wall_time_s", "config")
-    record = {k: summary[k] for k in keys} | record
-    (models_dir / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n", "utf-8")
-    return record

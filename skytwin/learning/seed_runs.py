@@ -35,7 +35,8 @@ def seed_dir(out: str | Path, seed: int) -> Path:
 
 def _train_one(task: tuple) -> dict[str, Any]:
     """One seed's run (a task of :func:`skytwin.tasks.run_tasks`)."""
-    from skytwin.learning.method_run import RunSpec, train_method
+    from skytwin.learning.method_run import train_method
+    from skytwin.learning.spec import RunSpec
     from skytwin.methods import get_method
 
     name, spec_fields, cfg_tree, out, resume = task
@@ -119,7 +120,7 @@ def ship_seeds(
     ``default=False``: a study of several shorter runs beside a longer shipped default,
     whose flights (and committed results) stay as they are.
     """
-    from skytwin.learning.method_run import ship_run
+    from skytwin.learning.shipping import ship_run
 
     records = []
     for s in seeds:

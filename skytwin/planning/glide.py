@@ -20,7 +20,7 @@ It reads only the schedule's target and the UAV's position (no map); the env's s
 and substitution keep it off the buildings the twin knows. It is a baseline
 (``scripted-ego-glide``) and a teacher: the ``*-ego-near`` methods fly it, plus
 exploration noise, for their first ``td3.learning_starts`` steps instead of uniform
-random actions (``skytwin.learning.loop.Learner``). Its measured times and crashes are
+random actions (``skytwin.learning.learner.Learner``). Its measured times and crashes are
 in results/REPORT.md (issue 21, session 7).
 
 :class:`SafeGlidePolicy` (``scripted-ego-glide-safe``, ours) is the same glide with the
