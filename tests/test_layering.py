@@ -159,12 +159,12 @@ def _model_name_reads(tree: ast.AST) -> list[int]:
 
 def test_only_the_config_reads_the_sensing_models_name():
     """Sensing is a type (issue 38): each twin class answers for itself (``exact``,
-    ``look``, ``metrics``); only ``config.py`` (and ``make_twin``'s choice through
+    ``look``, ``metrics``); only ``skytwin.config`` (and ``make_twin``'s choice through
     ``SensingConfig.exact``) knows the names."""
     reads = {
         str(path.relative_to(PKG)): lines
         for path in sorted(PKG.rglob("*.py"))
-        if path.name != "config.py"
+        if "config" not in path.relative_to(PKG).parts[:1]
         and (lines := _model_name_reads(ast.parse(path.read_text(encoding="utf-8"))))
     }
     assert reads == {}

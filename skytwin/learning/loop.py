@@ -57,7 +57,8 @@ from skytwin.agents.logbook import (
     RunLog,
     episode_row,
 )
-from skytwin.config import ConfigError, _rng, _Validated
+from skytwin.config import ConfigError, Validated
+from skytwin.config import ranged as _rng
 from skytwin.learning.learner import Learner, TrainingDivergedError, to_env_action
 from skytwin.threads import set_torch_threads
 
@@ -65,7 +66,7 @@ EnvFn = Callable[[], gym.Env]
 
 
 @dataclass(frozen=True)
-class RunConfig(_Validated):
+class RunConfig(Validated):
     """How long to train and how often to evaluate, log and checkpoint."""
 
     total_steps: int = _rng(100_000, 1, 10**10)

@@ -1,28 +1,22 @@
-"""Frozen, typed, validated configuration with the paper's defaults (docs/design.md section 1).
+"""The sections of the configuration, each with the paper's defaults and its ranges.
 
-Every field carries its unit in its name and an allowed range. Construction validates:
-an out-of-range or non-finite value raises :class:`ConfigError` naming the field, the
-bad value and the allowed range; loading a file with an unknown key raises too, never a
-silent default.
-
-Example:
-    >>> cfg = Config()
-    >>> cfg.uav.v_max_mps
-    40.0
-    >>> cfg2 = cfg.override({"mission.n_users": 12, "uav.v_max_mps": 30})
+What: one frozen dataclass per ``[section]`` of a config file (area, city, uav, slot,
+radio, mission, fleet, scheduler, reward, td3, energy, sensing), every field with its
+unit in its name and an allowed range (docs/design.md section 1). Why apart from
+:class:`skytwin.config.Config`: a section is read by the layer it configures, the whole
+config and its files by the commands.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass
 
-INF = math.inf
+from skytwin.config.checks import ConfigError, Validated
+from skytwin.config.checks import ranged as _rng
+
 BOUNDARY_MODES = ("veto", "clamp")
+"""``uav.boundary``: cancel a move leaving the flight box (the paper) or keep it inside."""
 FOOTPRINTS = ("cone", "disk")
 """``radio.footprint``: the horizontal radius of the sensing and communication footprints
 drawn in the state and revealed by sensing: ``cone``, z tan(beta) (the cone's ground
@@ -32,84 +26,10 @@ the circles of radius d_sen and d_com). Service always uses the 3-D distance z /
 ON_CRASH = ("stay", "end")
 """``uav.on_crash``: the UAV stays where it was and the episode goes on (the paper's
 suite, as measured so far), or the crash ends the mission (the UAV is lost)."""
-"""``uav.boundary``: cancel a move leaving the flight box (the paper) or keep it inside."""
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown or outside its allowed range."""
-
-
-def _rng(default: Any, lo: float = -INF, hi: float = INF, *, lo_open: bool = False) -> Any:
-    """A dataclass field with an allowed closed range [lo, hi] (or (lo, hi] if lo_open)."""
-    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open})
-
-
-def _range_text(lo: float, hi: float, lo_open: bool) -> str:
-    left = "(" if lo_open else "["
-    return f"{left}{lo}, {hi}]"
-
-
-def _check_number(owner: str, name: str, value: Any, meta: Mapping[str, Any]) -> None:
-    """Raise ConfigError unless value is a finite number inside the field's range."""
-    lo, hi, lo_open = meta["lo"], meta["hi"], meta["lo_open"]
-    allowed = _range_text(lo, hi, lo_open)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{owner}.{name} = {value!r} is not a number; allowed {allowed}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{owner}.{name} = {value!r} is not finite; allowed {allowed}")
-    too_low = value <= lo if lo_open else value < lo
-    if too_low or value > hi:
-        raise ConfigError(f"{owner}.{name} = {value!r} is out of range; allowed {allowed}")
-
-
-def _check_plain(owner: str, name: str, kind: Any, value: Any) -> None:
-    """A boolean or text field holds a value of its type."""
-    if kind == "bool" and not isinstance(value, bool):
-        raise ConfigError(f"{owner}.{name} = {value!r} must be true or false")
-    if kind == "str" and not isinstance(value, str):
-        raise ConfigError(f"{owner}.{name} = {value!r} must be text")
-
-
-def _check_shape(owner: str, f: dataclasses.Field, value: Any) -> None:
-    """A list for a list field (of its default's length), a single value otherwise."""
-    wants_list = str(f.type).startswith("tuple")
-    if wants_list and not isinstance(value, tuple):
-        n = len(f.default) if isinstance(f.default, tuple) else "several"
-        raise ConfigError(f"{owner}.{f.name} = {value!r} must be a list of {n} numbers")
-    if wants_list and isinstance(f.default, tuple) and len(value) != len(f.default):
-        raise ConfigError(
-            f"{owner}.{f.name} = {list(value)!r} must be a list of {len(f.default)} numbers"
-        )
-    if not wants_list and isinstance(value, tuple):
-        raise ConfigError(f"{owner}.{f.name} = {list(value)!r} must be one number, not a list")
-
-
-class _Validated:
-    """Mixin: validate every ranged numeric field (scalars and tuples) after init."""
-
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            if "lo" not in f.metadata:
-                _check_plain(owner, f.name, f.type, getattr(self, f.name))
-                continue
-            value = getattr(self, f.name)
-            if value is None:
-                continue
-            _check_shape(owner, f, value)
-            values = value if isinstance(value, tuple) else (value,)
-            for v in values:
-                _check_number(owner, f.name, v, f.metadata)
-                if f.type == "int" and not isinstance(v, int):
-                    raise ConfigError(f"{owner}.{f.name} = {v!r} must be an integer")
-        self._check()
-
-    def _check(self) -> None:
-        """Cross-field checks; override in subclasses."""
 
 
 @dataclass(frozen=True)
-class AreaConfig(_Validated):
+class AreaConfig(Validated):
     """The mission area and the state grid."""
 
     size_x_m: float = _rng(1000.0, 0.0, 1e5, lo_open=True)
@@ -135,7 +55,7 @@ class AreaConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class CityConfig(_Validated):
+class CityConfig(Validated):
     """Random city generation (docs/design.md section 2)."""
 
     n_buildings: int = _rng(8, 0, 500)
@@ -179,7 +99,7 @@ class CityConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class UavConfig(_Validated):
+class UavConfig(Validated):
     """UAV start, altitude band, speed and safety clearance."""
 
     start_m: tuple[float, float, float] = _rng((10.0, 10.0, 20.0), 0.0, 1e5)
@@ -228,7 +148,7 @@ class UavConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class SlotConfig(_Validated):
+class SlotConfig(Validated):
     """The slot protocol: BS-UAV, UAV-GU and UAV-BS sub-slots, and the episode limit."""
 
     delta1_s: float = _rng(0.5, 0.0, 100.0, lo_open=True)
@@ -247,7 +167,7 @@ class SlotConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class RadioConfig(_Validated):
+class RadioConfig(Validated):
     """Link budget, antenna cones and fading (docs/design.md section 1)."""
 
     p_bs_dbm: float = _rng(40.0, -100.0, 100.0)
@@ -287,7 +207,7 @@ class RadioConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class MissionConfig(_Validated):
+class MissionConfig(Validated):
     """The users and their demand."""
 
     n_users: int = _rng(10, 1, 1000)
@@ -301,7 +221,7 @@ class MissionConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class FleetConfig(_Validated):
+class FleetConfig(Validated):
     """A fleet of UAVs sharing one twin (docs/design.md section 9); 1 UAV = the paper."""
 
     n_uavs: int = _rng(1, 1, 16)
@@ -321,7 +241,7 @@ class FleetConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class SchedulerConfig(_Validated):
+class SchedulerConfig(Validated):
     """User scheduling (docs/design.md section 4); the paper's Algorithm 1 settings."""
 
     method: str = "adaptive-sa"
@@ -339,7 +259,7 @@ class SchedulerConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class RewardConfig(_Validated):
+class RewardConfig(Validated):
     """APF and reward weights (paper section V, docs/design.md section 3)."""
 
     apf_range_m: float = _rng(50.0, 0.0, 1e4, lo_open=True)
@@ -369,7 +289,7 @@ class RewardConfig(_Validated):
 
 
 @dataclass(frozen=True)
-class TD3Config(_Validated):
+class TD3Config(Validated):
     """TD3/DDPG hyper-parameters (paper values plus standard TD3 ones)."""
 
     lr: float = _rng(1e-4, 0.0, 1.0, lo_open=True)
@@ -405,7 +325,7 @@ class TD3Config(_Validated):
 
 
 @dataclass(frozen=True)
-class EnergyConfig(_Validated):
+class EnergyConfig(Validated):
     """The rotary-wing power model (``skytwin.energy``; docs/design.md section 12).
 
     Defaults: Zeng, Xu, Zhang, "Energy minimization for wireless communication with
@@ -446,7 +366,7 @@ SENSING_MODELS = ("none", "isac")
 
 
 @dataclass(frozen=True)
-class SensingConfig(_Validated):
+class SensingConfig(Validated):
     """The ISAC echoes the twin is built from (docs/design.md section 11).
 
     ``model = "none"``: perfect sensing, every footprint cell revealed with its true
@@ -516,148 +436,3 @@ class SensingConfig(_Validated):
                 f"sensing.clamp_min_probability = {self.clamp_min_probability} must be below "
                 f"sensing.free_probability = {self.free_probability}"
             )
-
-
-@dataclass(frozen=True)
-class Config(_Validated):
-    """The whole configuration; every section has the paper's defaults."""
-
-    area: AreaConfig = field(default_factory=AreaConfig)
-    city: CityConfig = field(default_factory=CityConfig)
-    uav: UavConfig = field(default_factory=UavConfig)
-    slot: SlotConfig = field(default_factory=SlotConfig)
-    radio: RadioConfig = field(default_factory=RadioConfig)
-    mission: MissionConfig = field(default_factory=MissionConfig)
-    scheduler: SchedulerConfig = field(default_factory=SchedulerConfig)
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    td3: TD3Config = field(default_factory=TD3Config)
-    fleet: FleetConfig = field(default_factory=FleetConfig)
-    sensing: SensingConfig = field(default_factory=SensingConfig)
-    energy: EnergyConfig = field(default_factory=EnergyConfig)
-
-    def _check(self) -> None:
-        x, y, z = self.uav.start_m
-        if not (0 <= x <= self.area.size_x_m and 0 <= y <= self.area.size_y_m):
-            raise ConfigError(f"uav.start_m = {self.uav.start_m} lies outside the area")
-        if self.uav.z_max_m > self.area.height_m:
-            raise ConfigError(
-                f"uav.z_max_m = {self.uav.z_max_m} exceeds area.height_m = {self.area.height_m}"
-            )
-        last_x = x + (self.fleet.n_uavs - 1) * self.fleet.start_spacing_m
-        if last_x > self.area.size_x_m:
-            raise ConfigError(
-                f"fleet: UAV {self.fleet.n_uavs - 1} would start at x = {last_x} m, outside the "
-                f"area (fleet.n_uavs = {self.fleet.n_uavs}, start_spacing_m = "
-                f"{self.fleet.start_spacing_m})"
-            )
-
-    def override(self, changes: Mapping[str, Any]) -> Config:
-        """Return a copy with dotted keys replaced, e.g. ``{"uav.v_max_mps": 30}``."""
-        tree = to_dict(self)
-        for dotted, value in changes.items():
-            node = tree
-            *parents, leaf = dotted.split(".")
-            for part in parents:
-                if part not in node or not isinstance(node[part], dict):
-                    sections = sorted(k for k, v in node.items() if isinstance(v, dict))
-                    raise ConfigError(
-                        f"unknown config section {part!r} in {dotted!r}; known: {sections}"
-                    )
-                node = node[part]
-            if leaf not in node:
-                raise ConfigError(f"unknown config key {dotted!r}; known: {sorted(node)}")
-            node[leaf] = value
-        return from_dict(tree)
-
-
-def to_dict(cfg: Any) -> dict[str, Any]:
-    """Nested plain dict of a config (tuples kept as lists for TOML/JSON)."""
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(cfg):
-        value = getattr(cfg, f.name)
-        if dataclasses.is_dataclass(value):
-            out[f.name] = to_dict(value)
-        elif isinstance(value, tuple):
-            out[f.name] = list(value)
-        else:
-            out[f.name] = value
-    return out
-
-
-def _build(cls: type, data: Mapping[str, Any], where: str) -> Any:
-    """Construct dataclass ``cls`` from ``data``, refusing unknown keys."""
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"config section {where or 'root'} must be a table, got {data!r}")
-    known = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ConfigError(
-            f"unknown config key(s) {unknown} in section {where or 'root'}; known: {sorted(known)}"
-        )
-    kwargs: dict[str, Any] = {}
-    for name, value in data.items():
-        default = known[name].default_factory  # type: ignore[misc]
-        if default is not dataclasses.MISSING and dataclasses.is_dataclass(default):
-            kwargs[name] = _build(default, value, f"{where}.{name}".lstrip("."))
-        elif isinstance(value, list):
-            kwargs[name] = tuple(value)
-        else:
-            kwargs[name] = value
-    return cls(**kwargs)
-
-
-def from_dict(data: Mapping[str, Any]) -> Config:
-    """Build a validated Config from a nested mapping; missing keys take defaults."""
-    return _build(Config, data, "")
-
-
-def load_config(
-    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
-) -> Config:
-    """Load a TOML file (or defaults when path is None), then apply dotted overrides.
-
-    Raises:
-        ConfigError: the file is missing, unreadable or not TOML, or a value is invalid.
-    """
-    cfg = Config()
-    if path is not None:
-        try:
-            import tomllib
-        except ModuleNotFoundError:  # Python 3.10
-            import tomli as tomllib  # type: ignore[no-redef]
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-            data = tomllib.loads(text)
-        except (OSError, UnicodeDecodeError) as err:
-            raise ConfigError(f"config file {str(path)!r}: cannot read it ({err})") from err
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {err}") from err
-        cfg = from_dict(data)
-    return cfg.override(overrides) if overrides else cfg
-
-
-def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
-    """``["uav.v_max_mps=30", "uav.boundary=clamp"]`` -> dotted overrides.
-
-    A value is read as a TOML value (``30``, ``0.5``, ``true``, ``[10, 10, 20]``,
-    ``"text"``); anything else is kept as a string. The keys and values are validated
-    when the overrides are applied (:meth:`Config.override`).
-
-    Raises:
-        ConfigError: an item without ``=`` or with an empty key.
-    """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    out: dict[str, Any] = {}
-    for item in items or ():
-        key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"--set {item!r}: expected section.field=value")
-        try:
-            value = tomllib.loads(f"v = {raw.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw.strip()
-        out[key.strip()] = value
-    return out
