@@ -21,7 +21,8 @@ import numpy as np
 from numba import njit
 
 from skytwin.config import Config
-from skytwin.env.batch_world import SNAPSHOT, BatchWorld
+from skytwin.env.batch_geometry import SNAPSHOT
+from skytwin.env.batch_world import BatchWorld
 from skytwin.env.ego_state import (
     HALF_WINDOW_CELLS,
     HEIGHT_SCALE_M,

@@ -10,8 +10,8 @@ kernel) and picks the GU served with its LoS; then the fading is drawn (one (2, 
 normal draw per served mission, from that mission's own ``Generator``, as
 ``Simulator`` draws it, so each mission's random stream is the single env's) and the
 rates and data are computed in numpy over the served missions. The substituting
-shield's search (:func:`substitute_actions`, ``skytwin.env.substitute``) runs in the
-same compiled style.
+shield's search (``batch_substitute.substitute_actions``) and the slot's geometry
+(``batch_geometry``) are compiled the same way.
 
 It is the same slot as ``Simulator.step``: the comparisons (flags, cells, the GU served)
 are the same tests on the same numbers, and the floats agree to rounding. Where the
@@ -31,18 +31,22 @@ from numba import njit
 
 from skytwin.config import Config
 from skytwin.energy import Propulsion
-from skytwin.env.substitute import TURNS
+from skytwin.env.batch_geometry import (
+    SNAPSHOT,
+    _boxes_hit,
+    dist3,
+    end_point,
+    hits_known,
+    leaves_area,
+)
 from skytwin.radio.channel import large_scale_loss_db, rate_bps
 from skytwin.radio.fading import _rician_from_normals
 from skytwin.simulator import _check_schedule
 from skytwin.twin.footprint import grid_of, radius_per_altitude
-from skytwin.twin.shield import ESCAPE_TOL_M, SHIELD_MODES, _window_max_height
+from skytwin.twin.shield import SHIELD_MODES
 from skytwin.twin.twinmap import _sense_cover_kernel
 from skytwin.world.city import height_map_m
 from skytwin.world.scene import Scene
-
-SNAPSHOT = SHIELD_MODES.index("snapshot")
-STRICT = SHIELD_MODES.index("strict")
 
 
 @dataclass
@@ -271,173 +275,6 @@ def _targets(schedule, served):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True)
-def propose(px, py, pz, a0, a1, a2, v_max, slot_s):  # pragma: no cover - compiled
-    """``skytwin.world.kinematics.move_floats``: the end point and the commanded speed."""
-    u0 = (min(max(a0, -1.0), 1.0) + 1.0) / 2.0
-    u1 = (min(max(a1, -1.0), 1.0) + 1.0) / 2.0
-    u2 = (min(max(a2, -1.0), 1.0) + 1.0) / 2.0
-    speed = u0 * v_max
-    psi_ver, psi_hor = u1 * math.pi, u2 * 2.0 * math.pi
-    s = speed * slot_s
-    horizontal = s * math.sin(psi_ver)
-    qx = px + horizontal * math.cos(psi_hor)
-    qy = py + horizontal * math.sin(psi_hor)
-    return qx, qy, pz + s * math.cos(psi_ver), speed
-
-
-@njit(cache=True)
-def dist3(ax, ay, az, bx, by, bz):  # pragma: no cover - compiled
-    """Euclidean distance of two points [m]."""
-    dx, dy, dz = ax - bx, ay - by, az - bz
-    return math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-@njit(cache=True, inline="always")
-def clamp_into_box(px, py, pz, qx, qy, qz, a2, prm):  # pragma: no cover - compiled
-    """``skytwin.world.kinematics.clamp_into_box`` for heading action ``a2``: (q, clamped)."""
-    sx, sy, z_lo, z_hi = prm[3], prm[4], prm[5], prm[6]
-    if 0.0 <= qx <= sx and 0.0 <= qy <= sy and z_lo <= qz <= z_hi:
-        return qx, qy, qz, False
-    x, y, z = qx, qy, qz
-    if not z_lo <= qz <= z_hi:
-        psi = (min(max(a2, -1.0), 1.0) + 1.0) * math.pi
-        dz = min(max(qz, z_lo), z_hi) - pz
-        s_m = dist3(px, py, pz, qx, qy, qz)
-        horizontal = math.sqrt(max(s_m * s_m - dz * dz, 0.0))
-        x = px + horizontal * math.cos(psi)
-        y = py + horizontal * math.sin(psi)
-        z = pz + dz
-    return min(max(x, 0.0), sx), min(max(y, 0.0), sy), z, True
-
-
-@njit(cache=True, inline="always")
-def end_point(px, py, pz, a0, a1, a2, prm):  # pragma: no cover - compiled
-    """Where the env moves the UAV for an action before its shield: (q, speed, clamped)."""
-    qx, qy, qz, speed = propose(px, py, pz, a0, a1, a2, prm[0], prm[1])
-    clamped = False
-    if prm[13] > 0.0:
-        qx, qy, qz, clamped = clamp_into_box(px, py, pz, qx, qy, qz, a2, prm)
-    return qx, qy, qz, speed, clamped
-
-
-@njit(cache=True, inline="always")
-def leaves_area(qx, qy, qz, prm):  # pragma: no cover - compiled
-    """``Shield.leaves_area``: q outside [0, size_x] x [0, size_y] x [z_min, z_max]."""
-    return not (0.0 <= qx <= prm[3] and 0.0 <= qy <= prm[4] and prm[5] <= qz <= prm[6])
-
-
-@njit(cache=True)
-def _axis_times(p, d, lo, hi):  # pragma: no cover - compiled
-    """One axis of the slab test: (t_near, t_far) as ``segments_hit_boxes`` computes them."""
-    rel_lo, rel_hi = lo - p, hi - p
-    if d == 0.0:
-        if rel_lo <= 0.0 and rel_hi >= 0.0:
-            return -np.inf, np.inf
-        return np.inf, -np.inf
-    t1, t2 = rel_lo / d, rel_hi / d
-    return min(t1, t2), max(t1, t2)
-
-
-@njit(cache=True)
-def segment_hits_box(px, py, pz, qx, qy, qz, x0, y0, z0, x1, y1, z1, c):  # pragma: no cover
-    """``skytwin.world.geometry.segments_hit_boxes`` for one segment and one box."""
-    nx, fx = _axis_times(px, qx - px, x0 - c, x1 + c)
-    ny, fy = _axis_times(py, qy - py, y0 - c, y1 + c)
-    nz, fz = _axis_times(pz, qz - pz, z0 - c, z1 + c)
-    enter = max(max(max(nx, ny), nz), 0.0)
-    leave = min(min(min(fx, fy), fz), 1.0)
-    return enter <= leave
-
-
-@njit(cache=True, inline="always")
-def _boxes_hit(px, py, pz, qx, qy, qz, bmin, bmax, nb, c):  # pragma: no cover - compiled
-    """``BoxIndex.segment_hits``: the bounding-box prefilter, then the exact slab test."""
-    lx, ly, lz = min(px, qx), min(py, qy), min(pz, qz)
-    hx, hy, hz = max(px, qx), max(py, qy), max(pz, qz)
-    for b in range(nb):
-        x0, y0, z0 = bmin[b, 0] - c, bmin[b, 1] - c, bmin[b, 2] - c
-        x1, y1, z1 = bmax[b, 0] + c, bmax[b, 1] + c, bmax[b, 2] + c
-        meets = x0 <= hx and lx <= x1 and y0 <= hy and ly <= y1 and z0 <= hz and lz <= z1
-        if meets and segment_hits_box(
-            px, py, pz, qx, qy, qz, bmin[b, 0], bmin[b, 1], bmin[b, 2],
-            bmax[b, 0], bmax[b, 1], bmax[b, 2], c,
-        ):  # fmt: skip
-            return True
-    return False
-
-
-@njit(cache=True)
-def _believed(h, known, snap, mode, unknown_h):  # pragma: no cover - compiled
-    """``Shield.window_heights_m`` of one cell (its height, known and snapshot flags)."""
-    if mode == 1:
-        return h if snap else 0.0
-    if mode == 2 and not known:
-        return unknown_h
-    return h
-
-
-@njit(cache=True)
-def _linf_gap(px, py, pz, x0, y0, x1, y1, h):  # pragma: no cover - compiled
-    """``linf_gap_m`` of a point to the box [x0, x1] x [y0, y1] x [0, h]."""
-    return max(max(max(x0 - px, px - x1), max(y0 - py, py - y1)), max(0.0 - pz, pz - h))
-
-
-@njit(cache=True)
-def _tall(h, floor_m):  # pragma: no cover - compiled
-    """The shield's filter: a believed box that can come within the clearance."""
-    return h >= floor_m if floor_m > 0.0 else h > 0.0
-
-
-@njit(cache=True)
-def hits_known(
-    px, py, pz, qx, qy, qz, known_h, known, snapshot, mode, ex, ey, prm, c
-):  # pragma: no cover - compiled
-    """``Shield.hits_known`` with clearance ``c``: the move comes within c of a believed box.
-
-    The same rule as the shield's: the cells the UAV stands in (L-infinity gap <= 0) ask
-    only that the move end outside every believed box; the nearest other box sets the
-    margin (c, or the current gap less ``ESCAPE_TOL_M`` inside the clearance).
-    """
-    floor_m = min(pz, qz) - c
-    i0, i1, j0, j1, tallest = _window_max_height(
-        known_h, known, snapshot, mode, prm[7], prm[8], prm[9],
-        min(px, qx) - c, max(px, qx) + c, min(py, qy) - c, max(py, qy) + c,
-    )  # fmt: skip
-    if tallest <= 0.0 or tallest < floor_m:
-        return False
-    nearest, own, ends_inside = np.inf, False, False
-    for i in range(i0, i1):
-        for j in range(j0, j1):
-            h = _believed(known_h[i, j], known[i, j], snapshot[i, j], mode, prm[7])
-            if not _tall(h, floor_m):
-                continue
-            gap = _linf_gap(px, py, pz, ex[i], ey[j], ex[i + 1], ey[j + 1], h)
-            if gap <= 0.0:
-                own = True
-            else:
-                nearest = min(nearest, gap)
-            if _linf_gap(qx, qy, qz, ex[i], ey[j], ex[i + 1], ey[j + 1], h) <= 0.0:
-                ends_inside = True
-    if own and ends_inside:
-        return True
-    if nearest == np.inf:
-        return False
-    margin = c if nearest >= c else nearest - ESCAPE_TOL_M
-    for i in range(i0, i1):
-        for j in range(j0, j1):
-            h = _believed(known_h[i, j], known[i, j], snapshot[i, j], mode, prm[7])
-            if not _tall(h, floor_m):
-                continue
-            if _linf_gap(px, py, pz, ex[i], ey[j], ex[i + 1], ey[j + 1], h) <= 0.0:
-                continue  # the UAV's own cells (checked above)
-            if segment_hits_box(
-                px, py, pz, qx, qy, qz, ex[i], ey[j], 0.0, ex[i + 1], ey[j + 1], h, margin
-            ):
-                return True
-    return False
-
-
 @njit(cache=True, inline="always")
 def _choose_user(i, x, y, z, target, schedule, served, users, reach):  # pragma: no cover
     """``Simulator._choose_user``: the target if inside the cone, else the nearest; -1."""
@@ -519,96 +356,3 @@ def _fly_kernel(
             o_los[i] = not _boxes_hit(x, y, z, u[0], u[1], u[2], bmin[i], bmax[i], nboxes[i], 0.0)
             o_dist_bs[i] = dist3(x, y, z, prm[14], prm[15], prm[16])
             o_dist_user[i] = dist3(x, y, z, u[0], u[1], u[2])
-
-
-# the substituting shield ----------------------------------------------------------------
-_TURNS = np.array(TURNS, dtype=np.float64)
-
-
-def substitute_actions(
-    world: BatchWorld, actions: np.ndarray, active: np.ndarray, margin_m: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """``SafeSubstitution``'s choice for every active mission: (safe actions, reason codes).
-
-    Args:
-        world: the missions.
-        actions: (N, 3) absolute env actions (float64 values).
-        active: (N,) bool.
-        margin_m: the clearance added to the shield's (``substitute.MARGIN_M``).
-
-    Returns:
-        ``(safe, reason)``: (N, 3) float32 actions the env flies and (N,) int codes,
-        0 safe as given, 1 replaced for the boundary, 2 for a known obstacle.
-    """
-    safe = np.clip(actions.astype(np.float32), -1.0, 1.0)
-    reason = np.zeros(len(actions), dtype=np.int64)
-    g = world.grid
-    _substitute_kernel(
-        active, np.ascontiguousarray(actions, dtype=np.float64), safe, reason, world.pos_m,
-        world.known_height_m, world.known, world.snapshot, world.mode, g.edges_x_m,
-        g.edges_y_m, world._params, world.cfg.uav.clearance_m + margin_m, _TURNS,
-    )  # fmt: skip
-    return safe, reason
-
-
-@njit(cache=True)
-def _unsafe(
-    px, py, pz, a0, a1, a2, known_h, known, snapshot, mode, ex, ey, prm, c
-):  # pragma: no cover - compiled
-    """``SafeSubstitution.unsafe_reason`` as a code: 0 safe, 1 boundary, 2 obstacle."""
-    qx, qy, qz, _, _ = end_point(px, py, pz, a0, a1, a2, prm)
-    if leaves_area(qx, qy, qz, prm):
-        return 1
-    if hits_known(px, py, pz, qx, qy, qz, known_h, known, snapshot, mode, ex, ey, prm, c):
-        return 2
-    return 0
-
-
-@njit(cache=True)
-def _f32(x):  # pragma: no cover - compiled
-    """The value rounded to float32 (the candidates are float32 arrays)."""
-    return np.float64(np.float32(x))
-
-
-@njit(cache=True)
-def _substitute_kernel(
-    active, actions, safe, reason, pos, known_h, known, snapshot, mode, ex, ey, prm, c, turns
-):  # pragma: no cover - compiled
-    """The first safe candidate of ``substitute.candidate_actions`` (hover if none)."""
-    for i in range(active.shape[0]):
-        if not active[i]:
-            continue
-        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-        why = _unsafe(
-            px, py, pz, np.float64(safe[i, 0]), np.float64(safe[i, 1]), np.float64(safe[i, 2]),
-            known_h[i], known[i], snapshot[i], mode, ex, ey, prm, c,
-        )  # fmt: skip
-        reason[i] = why
-        if why == 0:
-            continue
-        a0 = min(max(actions[i, 0], -1.0), 1.0)
-        a1 = min(max(actions[i, 1], -1.0), 1.0)
-        a2 = min(max(actions[i, 2], -1.0), 1.0)
-        n_turns = turns.shape[0]
-        found = False
-        for cand in range(1 + 2 * n_turns + 2):
-            if cand == 0:
-                b0, b1, b2 = a0, a1, a2
-            elif cand <= 2 * n_turns:
-                level = a1 if cand <= n_turns else 0.0
-                b0, b1 = a0, level
-                b2 = (a2 + turns[(cand - 1) % n_turns] / 8.0 + 1.0) % 2.0 - 1.0
-            elif cand == 2 * n_turns + 1:
-                b0, b1, b2 = a0, -1.0, a2
-            else:
-                b0, b1, b2 = -1.0, 0.0, a2
-            b0, b1, b2 = _f32(b0), _f32(b1), _f32(b2)
-            why = _unsafe(
-                px, py, pz, b0, b1, b2, known_h[i], known[i], snapshot[i], mode, ex, ey, prm, c
-            )  # fmt: skip
-            ok = why == 0
-            if ok or cand == 2 * n_turns + 2:
-                safe[i, 0], safe[i, 1], safe[i, 2] = b0, b1, b2
-                found = True
-            if found:
-                break

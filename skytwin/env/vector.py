@@ -52,7 +52,8 @@ from skytwin.config import Config
 from skytwin.energy import usable_battery_j
 from skytwin.env.batch_reward import paper_with_approach, progress_rewards, reward_terms
 from skytwin.env.batch_state import BatchMaps, ego_states, memory_rows
-from skytwin.env.batch_world import BatchWorld, substitute_actions
+from skytwin.env.batch_substitute import substitute_actions
+from skytwin.env.batch_world import BatchWorld
 from skytwin.env.ego_state import FRESH_MEMORY, ego_dim
 from skytwin.env.frame import FRAME_WIDTH_RAD
 from skytwin.env.lawn import METRIC_NAMES, check_shield, episode, mixed_scene, scenario_config
