@@ -3,7 +3,7 @@
 A *method* is a way to fly (docs/design.md section 5): a learned agent (TD3 or DDPG)
 with a shield mode, a scripted yardstick (a fixed action, no learning) or a classical
 planner; it is a point on named axes (:class:`Method`), and :data:`METHODS` below is the
-registry: every name, help text and list (``help_text``, ``families``, ``paired``,
+registry: every name, help text and list (``families``, ``paired``, ``tagged``,
 ``yardstick``, ``LEARNED``) is read from it. Every method flies through the same
 :class:`skytwin.policy.Policy` interface, ``reset(env)`` then ``act(obs, env)`` each
 slot, so evaluation and the mission command treat them alike.
@@ -32,20 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from skytwin.config import Config
+from skytwin.paths import models_dir
 from skytwin.twin.shield import SHIELD_MODES
-
-
-def models_dir() -> Path:
-    """Where the shipped policies are: the first folder that exists of these.
-
-    ``$SKYTWIN_MODELS``; ``models/`` of the source tree (a checkout or an editable
-    install); ``<prefix>/share/skytwin/models`` (a wheel install, ``pip install .``);
-    else ./models (:func:`skytwin.paths.shipped`).
-    """
-    from skytwin.paths import shipped
-
-    return shipped("models", "SKYTWIN_MODELS")
-
 
 MODELS_DIR = models_dir()
 """The shipped policies (:func:`models_dir`)."""
@@ -484,11 +472,6 @@ def with_shield(method: Method, shield: str | None) -> Method:
     if method.kind == "planner":
         raise MethodError(f"--shield applies to learned and scripted methods, not {method.name!r}")
     return dataclasses.replace(method, shield=shield)
-
-
-def help_text(kinds: tuple[str, ...] = ("learned", "scripted", "planner")) -> str:
-    """The methods of ``kinds`` by name, for the CLI's help."""
-    return ", ".join(name for name, m in METHODS.items() if m.kind in kinds)
 
 
 def tagged(tag: str) -> list[str]:

@@ -41,6 +41,16 @@ def shipped(relative: str, env_var: str | None = None) -> Path:
     return next((p for p in candidates if p.is_dir()), Path(relative))
 
 
+def models_dir() -> Path:
+    """Where the shipped policies are: the first folder that exists of these.
+
+    ``$SKYTWIN_MODELS``; ``models/`` of the source tree (a checkout or an editable
+    install); ``<prefix>/share/skytwin/models`` (a wheel install, ``pip install .``);
+    else ./models (:func:`shipped`).
+    """
+    return shipped("models", "SKYTWIN_MODELS")
+
+
 def results_dir() -> Path:
     """Default output root: the checkout's ``results/``, else ``./results``."""
     root = source_root()

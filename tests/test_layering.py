@@ -170,3 +170,13 @@ def test_only_the_config_reads_the_sensing_models_name():
     assert reads == {}
     planted = ast.parse('if cfg.sensing.model == "none":\n    pass\nf"{cfg.sensing.model}"\n')
     assert _model_name_reads(planted) == [1]  # the test would catch a new dispatch
+
+
+def test_no_module_is_over_500_lines():
+    """Issue 38: a module holds one idea; past 500 lines it holds several."""
+    long = {
+        str(path.relative_to(PKG)): n
+        for path in sorted(PKG.rglob("*.py"))
+        if (n := len(path.read_text(encoding="utf-8").splitlines())) > 500
+    }
+    assert long == {}

@@ -60,7 +60,7 @@ def test_veto_reasons():
 
 
 def test_fill_markdown_replaces_only_the_marked_blocks(tmp_path):
-    from skytwin.experiments.report import fill_markdown
+    from skytwin.experiments.pages import fill_markdown
 
     page = tmp_path / "R.md"
     page.write_text("a\n<!-- t -->\nold\n<!-- /t -->\nb $1 \\1\n<!-- u -->x<!-- /u -->\n")

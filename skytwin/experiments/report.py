@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
-from skytwin.methods import DEFAULT_MISSION_METHOD, METHODS, families, models_dir
+from skytwin.methods import DEFAULT_MISSION_METHOD, METHODS, families
 from skytwin.methods import paired as method_pairs
-from skytwin.paths import results_dir
+from skytwin.paths import models_dir, results_dir
 
 EVALUATION_DIR = results_dir() / "evaluation"
 MODELS_DIR = models_dir()
@@ -467,100 +467,6 @@ def methods_table() -> str:
             f"{_md(m.description)} |"
         )
     return "\n".join(lines)
-
-
-def page_blocks() -> dict[str, str]:
-    """Every generated block of the README and the docs pages, by marker name."""
-    return readme_blocks() | {"summary": summary_table(), "methods": methods_table()}
-
-
-def readme_blocks() -> dict[str, str]:
-    """The result tables, by their ``<!-- name -->`` markers (``docs/results.md``)."""
-    return {
-        "eval-table": evaluation_table(),
-        "pairs": paired_table(),
-        "ablation": ablation_table(),
-        "ablation-dense": ablation_table(DENSE_DIR),
-        "ablation-strict": ablation_table(STRICT_DIR),
-        "ablation-strict-dense": ablation_table(STRICT_DIR / "dense"),
-        "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
-        "fleet": fleet_table(),
-        "fleet-dense": fleet_table(FIGURES_DIR / "fleet-dense" / "fig_fleet.csv"),
-        **_claims_blocks(),
-    } | _suite_blocks()
-
-
-def _claims_blocks() -> dict[str, str]:
-    """The fair trial's tables (:mod:`skytwin.experiments.claims`)."""
-    from skytwin.experiments import claims
-
-    return {"claims": claims.table(), "one-change": claims.one_change_table()}
-
-
-def _suite_blocks() -> dict[str, str]:
-    """The hard suites' tables (``skytwin.experiments.hard``), where evaluated."""
-    from skytwin.experiments import hard
-
-    hard_dir = EVALUATION_DIR / "regulated-heavy"
-    blocks = {}
-    if hard_dir.is_dir():
-        blocks["hard-table"] = evaluation_table(hard_dir)
-        blocks["hard-ablation"] = ablation_table(hard_dir)
-        blocks["hard-pairs"] = "\n".join(hard.paired_lines(hard_dir))
-        blocks["hard-runs"] = "\n".join(hard.run_lines(hard_dir))
-        blocks["hard-noise"] = "\n".join(hard.noise_lines(hard_dir))
-    if (EVALUATION_DIR / "helsinki-heavy").is_dir():
-        blocks["hard-helsinki"] = evaluation_table(EVALUATION_DIR / "helsinki-heavy")
-    from skytwin.experiments import noisy, study
-
-    return blocks | noisy.blocks() | study.blocks()
-
-
-def fill_text(text: str, blocks: dict[str, str]) -> tuple[str, list[str]]:
-    """``text`` with each ``<!-- name -->...<!-- /name -->`` block replaced; the names done."""
-    import re
-
-    done = []
-    for name, table in blocks.items():
-        pattern = rf"<!-- {re.escape(name)} -->.*?<!-- /{re.escape(name)} -->"
-        block = f"<!-- {name} -->\n{table}\n<!-- /{name} -->"
-        text, n = re.subn(pattern, lambda _, block=block: block, text, flags=re.S)
-        done += [name] * bool(n)
-    return text, done
-
-
-def fill_markdown(path: Path, blocks: dict[str, str]) -> list[str]:
-    """Replace each ``<!-- name -->...<!-- /name -->`` block of ``path``; the names done."""
-    text, done = fill_text(path.read_text(encoding="utf-8"), blocks)
-    path.write_text(text, encoding="utf-8")
-    return done
-
-
-def pages(root: Path) -> list[Path]:
-    """The Markdown files that may hold generated blocks: the README and ``docs/**/*.md``."""
-    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
-
-
-def fill_pages(root: Path | None = None, blocks: dict[str, str] | None = None) -> dict:
-    """Refresh every generated block of the README and the docs pages under ``root``.
-
-    ``root`` defaults to the source checkout, ``blocks`` to :func:`page_blocks`. A file
-    is rewritten only where a block changed. Returns the blocks filled, by file.
-    """
-    from skytwin.paths import source_root
-
-    root = root or source_root() or Path.cwd()
-    blocks, filled = (page_blocks() if blocks is None else blocks), {}
-    for path in pages(root):
-        if not path.is_file():
-            continue
-        before = path.read_text(encoding="utf-8")
-        text, done = fill_text(before, blocks)
-        if text != before:
-            path.write_text(text, encoding="utf-8")
-        if done:
-            filled[str(path.relative_to(root))] = done
-    return filled
 
 
 def tables(folder: Path = FIGURES_DIR) -> str:

@@ -20,8 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from skytwin.experiments.common import LEARNED_METHODS, Budget
-from skytwin.methods import models_dir
-from skytwin.paths import results_dir
+from skytwin.paths import models_dir, results_dir
 from skytwin.tasks import run_tasks
 
 RUNS_DIR = results_dir().parent / "runs" / "reproduce"

@@ -25,7 +25,8 @@ from pathlib import Path
 
 from skytwin.experiments.fig_card import ORACLE, evaluation_folder, load_runs
 from skytwin.experiments.hard import run_table
-from skytwin.methods import METHODS, models_dir, paired, yardstick
+from skytwin.methods import METHODS, paired, yardstick
+from skytwin.paths import models_dir
 
 STUDY = (
     "dt-td3-map-narrow", "td3-map-narrow", "dt-ddpg-map-narrow", "ddpg-map-narrow",

@@ -28,10 +28,11 @@ from skytwin.jobs.options import (
     _scene_file,
     config_from,
     fail,
+    help_text,
     suite_scene,
     with_uavs,
 )
-from skytwin.methods import DEFAULT_MISSION_METHOD, help_text
+from skytwin.methods import DEFAULT_MISSION_METHOD
 
 _METHOD_HELP = "method (skytwin.methods): " + help_text()
 

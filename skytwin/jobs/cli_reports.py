@@ -61,10 +61,11 @@ def report(
              if on]  # fmt: skip
     if len(given) > 1:
         fail(f"{' and '.join(given)}: give one (print a folder's tables, or fill pages)")
+    from skytwin.experiments import pages as pg
     from skytwin.experiments import report as rep
 
     if pages:
-        for name, done in rep.fill_pages().items():
+        for name, done in pg.fill_pages().items():
             typer.echo(f"{name}: filled {', '.join(done)}")
         return
     if readme:
@@ -72,9 +73,9 @@ def report(
         for path in paths:
             if not path.is_file():
                 fail(f"--readme {str(path)!r} is not a file (a Markdown page with blocks)")
-        blocks = rep.page_blocks()
+        blocks = pg.page_blocks()
         for path in paths:
-            typer.echo(f"{path}: filled {', '.join(rep.fill_markdown(path, blocks))}")
+            typer.echo(f"{path}: filled {', '.join(pg.fill_markdown(path, blocks))}")
         return
     where = _folder(folder, "FOLDER", "a folder of figure CSVs") if folder else rep.FIGURES_DIR
     text = rep.tables(where)

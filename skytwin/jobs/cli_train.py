@@ -10,8 +10,7 @@ from pathlib import Path
 
 import typer
 
-from skytwin.jobs.options import CONFIG, SETS, SUITE, _method_or_fail, config_from, fail
-from skytwin.methods import help_text
+from skytwin.jobs.options import CONFIG, SETS, SUITE, _method_or_fail, config_from, fail, help_text
 
 _LEARNED_HELP = "learned method (skytwin.methods): " + help_text(("learned",))
 

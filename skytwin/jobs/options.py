@@ -12,6 +12,13 @@ from __future__ import annotations
 import typer
 
 
+def help_text(kinds: tuple[str, ...] = ("learned", "scripted", "planner")) -> str:
+    """The registry's methods of ``kinds`` by name, for the command line's help."""
+    from skytwin.methods import METHODS
+
+    return ", ".join(name for name, m in METHODS.items() if m.kind in kinds)
+
+
 def fail(message: str) -> None:
     """Print a clear error and exit with code 2 (bad input), no traceback."""
     typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
