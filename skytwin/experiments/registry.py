@@ -16,6 +16,7 @@ from typing import Any
 
 from skytwin.config import Config
 from skytwin.experiments.common import Budget, MissingDataError, out_dir
+from skytwin.experiments.fig_sweeps import SWEEPS
 
 FIGURES: dict[str, str] = {
     "sa_convergence": "skytwin.experiments.fig_sa_convergence",
@@ -24,12 +25,12 @@ FIGURES: dict[str, str] = {
     "convergence": "skytwin.experiments.fig_convergence",
     "served_collisions": "skytwin.experiments.fig_served_collisions",
     "trial": "skytwin.experiments.fig_trial",  # Figs. 5 and 6 over the fair trial's runs
-    "datasize": "skytwin.experiments.fig_datasize",
+    "datasize": "skytwin.experiments.fig_sweeps",
     "room": "skytwin.experiments.fig_room",
     "card": "skytwin.experiments.fig_card",
     "runs": "skytwin.experiments.fig_runs",  # beyond the paper: its claims over training runs
-    "users": "skytwin.experiments.fig_users",
-    "obstacles": "skytwin.experiments.fig_obstacles",
+    "users": "skytwin.experiments.fig_sweeps",
+    "obstacles": "skytwin.experiments.fig_sweeps",
     "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
     "noisy_twin": "skytwin.experiments.fig_noisy_twin",  # beyond the paper: noisy echoes
 }
@@ -51,9 +52,15 @@ def canonical(name: str) -> str:
     return key
 
 
-def module(name: str) -> ModuleType:
-    """The experiment module of figure ``name``."""
-    return importlib.import_module(FIGURES[canonical(name)])
+def module(name: str) -> ModuleType | Any:
+    """What makes figure ``name``: its module, or for a sweep its :class:`Sweep`.
+
+    Either has ``run(cfg, out[, budget])`` and ``plot(results, out)``.
+    """
+    key = canonical(name)
+    if key in SWEEPS:
+        return SWEEPS[key]
+    return importlib.import_module(FIGURES[key])
 
 
 def make_figure(
@@ -77,7 +84,6 @@ def make_figure(
     }
 
 
-SWEEPS = ("datasize", "users", "obstacles")
 REPRODUCE_MINUTES = 25.0
 """Wall time ``skytwin reproduce`` plans for (the requirement is under 30 minutes)."""
 POINTS_RANGE = (2, 5)
@@ -92,9 +98,9 @@ def distinct_points(cfg: Config, sweeps: list[str], points: int) -> int:
 
     seen = set()
     for name in sweeps:
-        mod = module(name)
-        for value in grid_points(mod.VALUES, points, getattr(mod, "ANCHOR", None)):
-            seen.add(json.dumps(to_dict(point_config(cfg, mod.KNOB, value)), sort_keys=True))
+        sweep = SWEEPS[canonical(name)]
+        for value in grid_points(sweep.values, points, sweep.anchor):
+            seen.add(json.dumps(to_dict(point_config(cfg, sweep.knob, value)), sort_keys=True))
     return len(seen)
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skytwin.experiments import fig_sweeps
 from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
 from skytwin.methods import DEFAULT_MISSION_METHOD, METHODS, families
 from skytwin.methods import paired as method_pairs
@@ -36,7 +37,8 @@ SCENES_DIR = EVALUATION_DIR / "scenes"
 EVALUATION_ORDER = tuple(name for family in families() for name in family)
 """Every method, grouped by env family with its yardstick (``skytwin.methods.families``)."""
 
-SWEEPS = {"fig_datasize": "data_mbit", "fig_users": "users", "fig_obstacles": "obstacle_ratio"}
+SWEEPS = {sweep.name: sweep.knob for sweep in fig_sweeps.SWEEPS.values()}
+"""The sweep figures' CSV stems and their knobs (``fig_sweeps.SWEEPS``)."""
 
 
 def _fmt(value: str, digits: int = 1) -> str:
