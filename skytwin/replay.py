@@ -167,6 +167,31 @@ class Replay:
         return self.flight[:, :, FLIGHT_COLUMNS.index(name)]
 
 
+def mission_record(
+    env: Any, metrics: dict, frames: list | None = None, served_slot: np.ndarray | None = None
+) -> Any:
+    """A :class:`skytwin.plot.MissionRecord` of the env's finished episode."""
+    from skytwin.plot import MissionRecord
+
+    sim = env.unwrapped.sim
+    area = sim.cfg.area
+    return MissionRecord(
+        box_min_m=np.asarray(sim.scene.box_min_m),
+        box_max_m=np.asarray(sim.scene.box_max_m),
+        users_m=np.asarray(sim.scene.users_m),
+        schedule=np.asarray(sim.schedule),
+        served=np.asarray(sim.served, dtype=bool),
+        trail_m=np.asarray(sim.trail_m, dtype=float),
+        true_height_m=np.asarray(sim.true_height_m),
+        known=np.asarray(sim.known, dtype=bool),
+        known_height_m=np.asarray(sim.known_height_m),
+        size_m=(area.size_x_m, area.size_y_m, area.height_m),
+        completed_slot=int(metrics["slots"]) if metrics.get("completed") else -1,
+        known_frames=np.stack(frames) if frames else None,
+        served_slot=served_slot,
+    )
+
+
 def mission_replay(env: Any, recorder: Recorder, metrics: dict, title: str) -> Replay:
     """The :class:`Replay` of one UAV's finished mission (``env`` after ``fly``)."""
     sim = env.unwrapped.sim

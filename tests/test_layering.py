@@ -17,7 +17,8 @@ def _imports(path: Path) -> set[str]:
         if isinstance(node, ast.Import):
             names.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
+            names.add(node.module)  # "from a import b": b may be a module (a package import)
+            names.update(f"{node.module}.{a.name}" for a in node.names)
     return names
 
 
@@ -43,7 +44,7 @@ def test_agents_never_import_the_env():
 
 def test_only_the_top_layer_imports_the_jobs_and_learning_never_the_top():
     for path in PKG.rglob("*.py"):
-        top = path.parent.name in ("jobs", "experiments")
+        top = path.parent.name == "jobs"  # experiments sit below the commands that run them
         for name in _imports(path):
             if name.startswith("skytwin.jobs"):
                 assert top, f"{path} imports {name}"
@@ -110,6 +111,13 @@ def test_no_import_cycles_between_modules():
     pruned = {n: {t for t in ts if t not in packages} for n, ts in graph.items()}
     assert _cycle(pruned) is None, _cycle(pruned)
     assert _cycle({"a": {"b"}, "b": {"a"}}) is not None  # the check can fail
+
+
+def test_a_package_level_import_is_an_edge_of_the_graph(tmp_path):
+    """``from skytwin.experiments import hard`` imports the module ``hard`` (issue 38)."""
+    path = tmp_path / "m.py"
+    path.write_text("def f():\n    from skytwin.experiments import hard, report\n")
+    assert {"skytwin.experiments.hard", "skytwin.experiments.report"} <= _imports(path)
 
 
 def test_nothing_in_the_package_edits_sys_path():

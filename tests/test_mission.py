@@ -89,8 +89,7 @@ def test_the_pictures_draw_each_slots_served_state():
     """served_at(frame) grows from none to the final served set; the recorder's slots
     agree with the simulator's service log, slot by slot."""
     from skytwin.agents.policies import load_policy
-    from skytwin.jobs.mission import mission_record
-    from skytwin.replay import Recorder
+    from skytwin.replay import Recorder, mission_record
     from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 

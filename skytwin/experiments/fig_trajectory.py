@@ -28,7 +28,7 @@ TRIES = 10
 def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget | None = None):
     """Fly scenarios until one completes; keep its record; write the CSVs."""
     from skytwin.evaluate import HELDOUT_SEED_BASE
-    from skytwin.jobs.mission import mission_record
+    from skytwin.replay import mission_record
     from skytwin.rollout import fly
     from skytwin.world.city import scene_from_seed
 
@@ -57,7 +57,7 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
 
 def _run_file(cfg: Config, out, budget: Budget) -> dict:
     """The showcase method's one flight over ``budget.scene`` (a scenario file)."""
-    from skytwin.jobs.mission import mission_record
+    from skytwin.replay import mission_record
     from skytwin.rollout import fly
     from skytwin.scenes.file import load_scene_file
 

@@ -36,8 +36,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from skytwin.agents.policies import load_policy
 from skytwin.config import Config, to_dict
 from skytwin.env.factory import make_env
@@ -45,7 +43,7 @@ from skytwin.methods import DEFAULT_MISSION_METHOD, Method, get_method
 from skytwin.outputs import named, new_folder, prepare_dir, removed_on_failure, write_text
 from skytwin.paths import portable
 from skytwin.replay import FLIGHT_COLUMNS as FLIGHT_COLUMNS  # re-export
-from skytwin.replay import Recorder, mission_replay
+from skytwin.replay import Recorder, mission_record, mission_replay
 from skytwin.replay import flight_row as flight_row  # re-export
 from skytwin.rollout import fly
 from skytwin.seeds import MISSION_SEED_BASE as MISSION_SEED_BASE  # re-export
@@ -87,31 +85,6 @@ def check_outputs(out: Path) -> None:
 
     for name in OUTPUT_FILES:
         prepare_file(out / name, option="--out")
-
-
-def mission_record(
-    env: Any, metrics: dict, frames: list | None = None, served_slot: np.ndarray | None = None
-) -> Any:
-    """A :class:`skytwin.plot.MissionRecord` of the env's finished episode."""
-    from skytwin.plot import MissionRecord
-
-    sim = env.unwrapped.sim
-    area = sim.cfg.area
-    return MissionRecord(
-        box_min_m=np.asarray(sim.scene.box_min_m),
-        box_max_m=np.asarray(sim.scene.box_max_m),
-        users_m=np.asarray(sim.scene.users_m),
-        schedule=np.asarray(sim.schedule),
-        served=np.asarray(sim.served, dtype=bool),
-        trail_m=np.asarray(sim.trail_m, dtype=float),
-        true_height_m=np.asarray(sim.true_height_m),
-        known=np.asarray(sim.known, dtype=bool),
-        known_height_m=np.asarray(sim.known_height_m),
-        size_m=(area.size_x_m, area.size_y_m, area.height_m),
-        completed_slot=int(metrics["slots"]) if metrics.get("completed") else -1,
-        known_frames=np.stack(frames) if frames else None,
-        served_slot=served_slot,
-    )
 
 
 def summary_line(method: str, seed: int | str, metrics: dict) -> str:
