@@ -4,7 +4,7 @@ Two jobs, so that the site can never drift from the code and the pages read the 
 GitHub as on the site:
 
 - **Generated blocks.** Every ``<!-- name -->...<!-- /name -->`` block of a page whose
-  name is :func:`skytwin.experiments.pages.page_blocks`' ``methods`` is refilled from the
+  name is :func:`skytwin.experiments.tables.pages.page_blocks`' ``methods`` is refilled from the
   registry (:data:`skytwin.methods.METHODS`), so the method table of ``concepts.md``
   lists exactly the registered methods of the code being documented. (The result
   tables are refreshed in the page sources by ``skytwin report --pages``: they come
@@ -81,8 +81,8 @@ def _rewrite(markdown: str, page_dir: Path, page_uri_dir: str, docs_dir: Path) -
 def on_page_markdown(markdown: str, page, config, files: Files) -> str:
     """Refill the ``methods`` block from the registry; rewrite links to mounted files."""
     if "<!-- methods -->" in markdown:
-        from skytwin.experiments.pages import fill_text
-        from skytwin.experiments.report import methods_table
+        from skytwin.experiments.tables.pages import fill_text
+        from skytwin.experiments.tables.report import methods_table
 
         markdown, _ = fill_text(markdown, {"methods": methods_table()})
     docs_dir = Path(config["docs_dir"]).resolve()

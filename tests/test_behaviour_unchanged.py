@@ -4,7 +4,7 @@
 they were flown when the result was committed. Refactoring must not change a number:
 here scenario 0 of each is flown again and compared field by field, discrete fields
 exactly and floats within ``recheck.REL_TOL`` (1e-6 relative: another CPU's float
-rounding, not behaviour; see ``skytwin.experiments.recheck``). The full 100-scenario
+rounding, not behaviour; see ``skytwin.experiments.diagnostics.recheck``). The full 100-scenario
 check is ``skytwin recheck``.
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from skytwin.experiments.recheck import compare_evaluation, describe, fly_again
+from skytwin.experiments.diagnostics.recheck import compare_evaluation, describe, fly_again
 
 RESULTS = sorted((Path(__file__).parents[1] / "results" / "evaluation").glob("*.json"))
 

@@ -1,11 +1,11 @@
-"""The claims table (skytwin.experiments.claims): closed-form values on synthetic runs."""
+"""The claims table (skytwin.experiments.tables.claims): closed-form values on synthetic runs."""
 
 import json
 
 import numpy as np
 import pytest
 
-from skytwin.experiments import claims
+from skytwin.experiments.tables import claims
 
 
 def test_the_paper_pairs_are_the_four_orderings_of_its_claims():

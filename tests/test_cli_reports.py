@@ -31,7 +31,7 @@ def test_the_top_help_keeps_its_order_and_gains_the_report_commands():
 
 
 def test_bootstrap_help_names_every_bootstrap():
-    from skytwin.experiments.runstats import BOOTSTRAPS
+    from skytwin.experiments.statistics.runstats import BOOTSTRAPS
 
     for command in ("hard", "study"):
         text = RUNNER.invoke(app, [command, "--help"]).stdout
@@ -99,7 +99,7 @@ def test_report_fills_the_blocks_of_a_given_page(tmp_path):
 
 
 def test_report_prints_a_folders_sweep_tables(tmp_path):
-    from skytwin.experiments.report import tables
+    from skytwin.experiments.tables.report import tables
 
     result = RUNNER.invoke(app, ["report", str(tmp_path)])
     assert result.exit_code == 0, result.output
@@ -107,8 +107,8 @@ def test_report_prints_a_folders_sweep_tables(tmp_path):
 
 
 def test_hard_prints_the_suites_tables():
-    from skytwin.experiments.fig_card import evaluation_folder
-    from skytwin.experiments.hard import tables
+    from skytwin.experiments.figures.fig_card import evaluation_folder
+    from skytwin.experiments.tables.hard import tables
 
     folder = evaluation_folder("regulated-heavy")
     if not folder.is_dir():

@@ -5,7 +5,7 @@ anchors and pages left out of the nav into warnings, strict turns warnings into 
 failed build; mkdocstrings fails on a reference it cannot resolve) runs once per test
 session into a temporary folder. The built method table must list every method of the
 registry (it is generated from it at build time by ``docs/hooks.py``), and the result
-pages must hold every generated block of ``skytwin.experiments.report``. The config
+pages must hold every generated block of ``skytwin.experiments.tables.report``. The config
 must not reach the network: no web fonts, no plugin beyond search and mkdocstrings.
 """
 
@@ -77,7 +77,7 @@ def _blocks(text: str) -> dict[str, str]:
 
 
 def test_the_result_pages_hold_every_generated_block(site):
-    from skytwin.experiments.pages import readme_blocks
+    from skytwin.experiments.tables.pages import readme_blocks
 
     source = _blocks((ROOT / "docs" / "results.md").read_text(encoding="utf-8"))
     names = [*readme_blocks(), "summary"]
@@ -94,7 +94,7 @@ def test_the_result_pages_hold_every_generated_block(site):
 
 def test_every_generated_block_equals_what_the_generator_writes_now():
     """No page holds a stale table: filling the blocks again changes no page."""
-    from skytwin.experiments.pages import fill_text, page_blocks, pages
+    from skytwin.experiments.tables.pages import fill_text, page_blocks, pages
 
     blocks = page_blocks()
     stale = {}
@@ -108,7 +108,7 @@ def test_every_generated_block_equals_what_the_generator_writes_now():
 
 
 def test_one_call_fills_the_readme_and_every_docs_page(tmp_path):
-    from skytwin.experiments.pages import fill_pages
+    from skytwin.experiments.tables.pages import fill_pages
 
     (tmp_path / "docs" / "howto").mkdir(parents=True)
     (tmp_path / "README.md").write_text("a\n<!-- summary -->\nold\n<!-- /summary -->\n")

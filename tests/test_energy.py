@@ -240,7 +240,7 @@ def test_gym_make_env_reports_the_energy_metrics():
 def test_the_evaluation_table_has_an_energy_column_only_where_data_exists(tmp_path):
     import json
 
-    from skytwin.experiments.report import evaluation_table
+    from skytwin.experiments.tables.report import evaluation_table
 
     agg = {"completion_rate": 1.0, "crash_free_rate": 1.0, "mission_time_s_mean": 50.0,
            "served_mean": 10.0, "averted_mean": 0.0, "crashes_total": 0,

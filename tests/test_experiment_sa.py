@@ -3,7 +3,7 @@
 import csv
 
 from skytwin.config import Config
-from skytwin.experiments import fig_sa_convergence
+from skytwin.experiments.figures import fig_sa_convergence
 
 
 def test_sa_convergence_writes_png_and_csv(tmp_path):

@@ -15,7 +15,7 @@ from skytwin.experiments.common import (
     summarize,
     write_csv,
 )
-from skytwin.experiments.logs import episodes_to_reach, load_training_logs
+from skytwin.experiments.statistics.logs import episodes_to_reach, load_training_logs
 from skytwin.tasks import run_tasks
 
 
@@ -164,7 +164,7 @@ def test_evaluation_table_ratios_are_per_scenario_means(tmp_path):
     """x oracle / x bound average the per-scenario ratios over completed missions only."""
     import json
 
-    from skytwin.experiments.report import evaluation_table
+    from skytwin.experiments.tables.report import evaluation_table
 
     def run(times, bounds=None):
         rows = []
@@ -191,7 +191,7 @@ def test_evaluation_table_ratios_are_per_scenario_means(tmp_path):
 
 
 def test_claims_count_wins_on_capped_and_completed_only_means():
-    from skytwin.experiments.report import claims
+    from skytwin.experiments.tables.report import claims
 
     def row(x, method, capped, done, completed):
         return {
@@ -217,7 +217,7 @@ def test_claims_count_wins_on_capped_and_completed_only_means():
 
 
 def test_paired_compares_the_same_scenarios_only():
-    from skytwin.experiments.report import paired
+    from skytwin.experiments.tables.report import paired
 
     def rows(times):  # None: not completed
         return [

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from skytwin.experiments import fig_convergence, fig_served_collisions
 from skytwin.experiments.common import LEARNED_METHODS, Budget, number, read_csv, write_csv
+from skytwin.experiments.figures import fig_convergence, fig_served_collisions
 from skytwin.experiments.registry import canonical, make_figure
 
 
@@ -93,7 +93,7 @@ def test_reproduce_skips_a_figure_whose_repository_data_is_absent(tmp_path):
     """
     from typer.testing import CliRunner
 
-    from skytwin.experiments.fig_card import evaluation_folder
+    from skytwin.experiments.figures.fig_card import evaluation_folder
     from skytwin.jobs.cli import app
 
     assert not evaluation_folder("endurance").exists()
@@ -188,7 +188,7 @@ def test_convergence_summarises_each_group_against_its_own_threshold(tmp_path):
 
 def test_trial_curves_are_the_mean_over_runs_with_the_pooled_window_std(tmp_path):
     """fig_trial: per episode the mean of the runs' trailing means; band from every value."""
-    from skytwin.experiments import fig_trial
+    from skytwin.experiments.figures import fig_trial
 
     rng = np.random.default_rng(1)
     runs = [rng.normal(k, 1.0 + k, size=30 + 5 * k) for k in range(3)]

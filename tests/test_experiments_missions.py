@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from skytwin.config import Config
-from skytwin.experiments import fig_state, fig_trajectory
 from skytwin.experiments.common import _FLOWN, Budget, number, read_csv, with_budget
+from skytwin.experiments.figures import fig_state, fig_trajectory
 from skytwin.experiments.registry import make_figure
 
 CFG = Config().override({"slot.max_slots": 60})

@@ -181,8 +181,8 @@ def test_mission_and_evaluate_fly_a_fleet(tmp_path):
 
 
 def test_the_fleet_figure_writes_its_points_and_picture(tmp_path, monkeypatch):
-    from skytwin.experiments import fig_fleet
     from skytwin.experiments.common import Budget
+    from skytwin.experiments.figures import fig_fleet
 
     monkeypatch.setattr(fig_fleet, "FLEET_SIZES", (1, 2))
     monkeypatch.setattr(fig_fleet, "USERS", (4,))

@@ -227,8 +227,8 @@ def test_the_default_model_is_none_and_changes_nothing():
 
 
 def test_the_noisy_twin_figure_flies_both_modes_at_every_point(tmp_path):
-    from skytwin.experiments import fig_noisy_twin as fig
     from skytwin.experiments.common import Budget, read_csv
+    from skytwin.experiments.figures import fig_noisy_twin as fig
     from skytwin.experiments.registry import make_figure
 
     cfg = Config().override({"mission.n_users": 2, "slot.max_slots": 60})

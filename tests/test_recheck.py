@@ -5,7 +5,7 @@ import math
 
 from typer.testing import CliRunner
 
-from skytwin.experiments.recheck import (
+from skytwin.experiments.diagnostics.recheck import (
     REL_TOL,
     REL_TOL_LEARNED,
     compare_evaluation,

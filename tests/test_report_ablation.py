@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from skytwin.config import Config
-from skytwin.experiments.diagnose import veto_reason
-from skytwin.experiments.report import ablation_table, changes_from_paper
+from skytwin.experiments.diagnostics.diagnose import veto_reason
+from skytwin.experiments.tables.report import ablation_table, changes_from_paper
 
 
 def _rows(times, **extra):
@@ -60,7 +60,7 @@ def test_veto_reasons():
 
 
 def test_fill_markdown_replaces_only_the_marked_blocks(tmp_path):
-    from skytwin.experiments.pages import fill_markdown
+    from skytwin.experiments.tables.pages import fill_markdown
 
     page = tmp_path / "R.md"
     page.write_text("a\n<!-- t -->\nold\n<!-- /t -->\nb $1 \\1\n<!-- u -->x<!-- /u -->\n")
@@ -72,7 +72,7 @@ def test_fill_markdown_replaces_only_the_marked_blocks(tmp_path):
 
 
 def test_hard_tables_pair_dt_and_algorithm_siblings_of_the_registry():
-    from skytwin.experiments.hard import ALGO_PAIRS, DT_PAIRS, HARD_STATES
+    from skytwin.experiments.tables.hard import ALGO_PAIRS, DT_PAIRS, HARD_STATES
     from skytwin.methods import METHODS
 
     for a, b in DT_PAIRS:
@@ -85,7 +85,7 @@ def test_hard_tables_pair_dt_and_algorithm_siblings_of_the_registry():
 
 
 def test_noisy_pairs_join_each_run_with_its_own_sibling(tmp_path):
-    from skytwin.experiments.noisy import pair_lines
+    from skytwin.experiments.tables.noisy import pair_lines
 
     for name, times in (
         ("dt-td3-ego-link-seed0", [50.0, 52.0, None]),
@@ -113,7 +113,7 @@ def _runs(*times, order=slice(None)):
 
 
 def test_run_table_ranks_by_the_mean_score_and_gives_a_rule_an_interval_over_the_other_runs():
-    from skytwin.experiments.hard import run_table
+    from skytwin.experiments.tables.hard import run_table
 
     table = run_table(
         {"planner-oracle": _runs([50.0, 50.0, 50.0]),
@@ -130,7 +130,7 @@ def test_run_table_ranks_by_the_mean_score_and_gives_a_rule_an_interval_over_the
 
 
 def test_run_stats_ranks_a_rule_that_fails_a_quarter_below_one_that_never_fails():
-    from skytwin.experiments.hard import run_stats
+    from skytwin.experiments.tables.hard import run_stats
 
     rows = run_stats(
         {"planner-oracle": _runs([45.0] * 4),
@@ -145,7 +145,7 @@ def test_run_stats_ranks_a_rule_that_fails_a_quarter_below_one_that_never_fails(
 
 
 def test_run_stats_pairs_cities_by_scenario_id_not_position():
-    from skytwin.experiments.hard import run_stats
+    from skytwin.experiments.tables.hard import run_stats
 
     oracle = [40.0, 80.0, 40.0, 80.0]
     rows = run_stats(
@@ -164,7 +164,7 @@ def test_run_stats_pairs_cities_by_scenario_id_not_position():
 
 
 def test_load_runs_skips_what_is_not_an_evaluation(tmp_path):
-    from skytwin.experiments.fig_card import load_runs
+    from skytwin.experiments.figures.fig_card import load_runs
 
     _write(tmp_path, "planner-oracle", _rows([50.0, 60.0]))
     (tmp_path / "notes.json").write_text(json.dumps({"note": "a stray file"}))
@@ -182,7 +182,8 @@ def test_fig_runs_shows_completion_and_crash_free_beside_the_iqm(tmp_path, monke
 
     # study and hard bind fig_card.evaluation_folder when first imported: import them
     # before the patch, or they keep the patched one for every later test of this worker
-    from skytwin.experiments import fig_card, fig_runs, hard, study  # noqa: F401
+    from skytwin.experiments.figures import fig_card, fig_runs
+    from skytwin.experiments.tables import hard, study  # noqa: F401
     from skytwin.suites import load_suite
 
     _write(tmp_path, "planner-oracle", _rows([45.0] * 4))
@@ -208,7 +209,7 @@ def test_fig_runs_shows_completion_and_crash_free_beside_the_iqm(tmp_path, monke
 
 
 def test_the_study_reads_its_learners_apart_from_the_shipped_runs(tmp_path):
-    from skytwin.experiments.study import STUDY, pairs, study_runs
+    from skytwin.experiments.tables.study import STUDY, pairs, study_runs
 
     paper, study = tmp_path / "paper", tmp_path / "study"
     paper.mkdir()
@@ -227,7 +228,7 @@ def test_the_study_reads_its_learners_apart_from_the_shipped_runs(tmp_path):
 
 
 def test_a_corner_is_every_action_component_saturated():
-    from skytwin.experiments.diagnose import CORNER_TOL, _at_corner, diagnose
+    from skytwin.experiments.diagnostics.diagnose import CORNER_TOL, _at_corner, diagnose
 
     a = np.array([[1.0, -1.0, -1.0], [1.0, -1.0, 0.0], [1 - CORNER_TOL / 2, -1.0, 1.0],
                   [1 - 2 * CORNER_TOL, 1.0, 1.0]])  # fmt: skip

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from skytwin.config import Config
-from skytwin.experiments.runstats import (
+from skytwin.experiments.statistics.runstats import (
     city_scores,
     improvement_probability,
     iqm,

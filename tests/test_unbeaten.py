@@ -1,9 +1,9 @@
-"""The unbeaten-reference measure (skytwin.experiments.unbeaten) on hand-made evaluations."""
+"""The unbeaten-reference measure (experiments.diagnostics.unbeaten) on hand-made evaluations."""
 
 import json
 
 from skytwin.config import Config, to_dict
-from skytwin.experiments.unbeaten import measure, report_lines, world_key
+from skytwin.experiments.diagnostics.unbeaten import measure, report_lines, world_key
 
 
 def _rows(times):

@@ -16,23 +16,24 @@ from typing import Any
 
 from skytwin.config import Config
 from skytwin.experiments.common import Budget, MissingDataError, out_dir
-from skytwin.experiments.fig_sweeps import SWEEPS
+from skytwin.experiments.figures.fig_sweeps import SWEEPS
 
 FIGURES: dict[str, str] = {
-    "sa_convergence": "skytwin.experiments.fig_sa_convergence",
-    "state": "skytwin.experiments.fig_state",
-    "trajectory": "skytwin.experiments.fig_trajectory",
-    "convergence": "skytwin.experiments.fig_convergence",
-    "served_collisions": "skytwin.experiments.fig_served_collisions",
-    "trial": "skytwin.experiments.fig_trial",  # Figs. 5 and 6 over the fair trial's runs
-    "datasize": "skytwin.experiments.fig_sweeps",
-    "room": "skytwin.experiments.fig_room",
-    "card": "skytwin.experiments.fig_card",
-    "runs": "skytwin.experiments.fig_runs",  # beyond the paper: its claims over training runs
-    "users": "skytwin.experiments.fig_sweeps",
-    "obstacles": "skytwin.experiments.fig_sweeps",
-    "fleet": "skytwin.experiments.fig_fleet",  # beyond the paper
-    "noisy_twin": "skytwin.experiments.fig_noisy_twin",  # beyond the paper: noisy echoes
+    "sa_convergence": "skytwin.experiments.figures.fig_sa_convergence",
+    "state": "skytwin.experiments.figures.fig_state",
+    "trajectory": "skytwin.experiments.figures.fig_trajectory",
+    "convergence": "skytwin.experiments.figures.fig_convergence",
+    "served_collisions": "skytwin.experiments.figures.fig_served_collisions",
+    "trial": "skytwin.experiments.figures.fig_trial",  # Figs. 5 and 6 over the fair trial's runs
+    "datasize": "skytwin.experiments.figures.fig_sweeps",
+    "room": "skytwin.experiments.figures.fig_room",
+    "card": "skytwin.experiments.figures.fig_card",
+    # beyond the paper: its claims over training runs
+    "runs": "skytwin.experiments.figures.fig_runs",
+    "users": "skytwin.experiments.figures.fig_sweeps",
+    "obstacles": "skytwin.experiments.figures.fig_sweeps",
+    "fleet": "skytwin.experiments.figures.fig_fleet",  # beyond the paper
+    "noisy_twin": "skytwin.experiments.figures.fig_noisy_twin",  # beyond the paper: noisy echoes
 }
 FLIES_MISSIONS = (
     "state", "trajectory", "datasize", "users", "obstacles", "fleet", "noisy_twin",

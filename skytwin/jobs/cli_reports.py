@@ -2,13 +2,13 @@
 
 Commands of the ``skytwin`` command line (:mod:`skytwin.jobs.cli` registers them on its
 app) over the report modules of :mod:`skytwin.experiments`: the generated tables of the
-README and the docs pages (:mod:`~skytwin.experiments.report`), the reference's check
-(:mod:`~skytwin.experiments.unbeaten`), the committed evaluations flown again
-(:mod:`~skytwin.experiments.recheck`), the hard suites' and the study's tables
-(:mod:`~skytwin.experiments.hard`, :mod:`~skytwin.experiments.study`) and what a method
-does on held-out cities (:mod:`~skytwin.experiments.diagnose`). Those modules hold the
-work; these commands parse the options, check them (bad input exits 2 with one line,
-:func:`~skytwin.jobs.options.fail`) and print.
+README and the docs pages (:mod:`~skytwin.experiments.tables.report`), the reference's check
+(:mod:`~skytwin.experiments.diagnostics.unbeaten`), the committed evaluations flown again
+(:mod:`~skytwin.experiments.diagnostics.recheck`), the hard suites' and the study's tables
+(:mod:`~skytwin.experiments.tables.hard`, :mod:`~skytwin.experiments.tables.study`) and
+what a method does on held-out cities (:mod:`~skytwin.experiments.diagnostics.diagnose`).
+Those modules hold the work; these commands parse the options, check them (bad input
+exits 2 with one line, :func:`~skytwin.jobs.options.fail`) and print.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ READMES = typer.Option(
 
 def _bootstrap(value: str) -> str:
     """``--bootstrap`` if it is one of ``runstats.BOOTSTRAPS``, or exit 2."""
-    from skytwin.experiments.runstats import BOOTSTRAPS
+    from skytwin.experiments.statistics.runstats import BOOTSTRAPS
 
     if value not in BOOTSTRAPS:
         fail(f"--bootstrap {value!r}: one of {', '.join(BOOTSTRAPS)}")
@@ -61,8 +61,8 @@ def report(
              if on]  # fmt: skip
     if len(given) > 1:
         fail(f"{' and '.join(given)}: give one (print a folder's tables, or fill pages)")
-    from skytwin.experiments import pages as pg
-    from skytwin.experiments import report as rep
+    from skytwin.experiments.tables import pages as pg
+    from skytwin.experiments.tables import report as rep
 
     if pages:
         for name, done in pg.fill_pages().items():
@@ -93,7 +93,7 @@ def unbeaten(
     folder = _folder(root, "--root", "a folder of evaluations") if root else None
     if math.isnan(tolerance) or tolerance < 0:
         fail(f"--tolerance {tolerance}: a number of seconds >= 0")
-    from skytwin.experiments.unbeaten import measure, report_lines
+    from skytwin.experiments.diagnostics.unbeaten import measure, report_lines
 
     typer.echo("\n".join(report_lines(*measure(folder, tolerance))))
 
@@ -113,7 +113,7 @@ def recheck(
     import json
 
     from skytwin.evaluate import parse_seeds
-    from skytwin.experiments import recheck as rc
+    from skytwin.experiments.diagnostics import recheck as rc
     from skytwin.paths import results_dir
     from skytwin.threads import set_torch_threads
 
@@ -141,8 +141,8 @@ def hard(
     bootstrap: str = typer.Option("runs", help=_BOOTSTRAP_HELP),
 ) -> None:
     """Print a hard suite's tables as Markdown, from its committed evaluations."""
-    from skytwin.experiments.fig_card import evaluation_folder
-    from skytwin.experiments.hard import tables
+    from skytwin.experiments.figures.fig_card import evaluation_folder
+    from skytwin.experiments.tables.hard import tables
     from skytwin.suites import suite_names
 
     bootstrap = _bootstrap(bootstrap)
@@ -159,7 +159,7 @@ def hard(
 
 def study(bootstrap: str = typer.Option("runs", help=_BOOTSTRAP_HELP)) -> None:
     """Print the paper's claims over training runs on the paper cities, as Markdown."""
-    from skytwin.experiments.study import blocks
+    from skytwin.experiments.tables.study import blocks
 
     bootstrap = _bootstrap(bootstrap)
     try:
@@ -199,7 +199,7 @@ def diagnose(
 
     cfg = config_from(config, sets)
     _method_or_fail(method, policy)
-    from skytwin.experiments import diagnose as diag
+    from skytwin.experiments.diagnostics import diagnose as diag
 
     if crashes is not None:
         from skytwin.evaluate import parse_seeds

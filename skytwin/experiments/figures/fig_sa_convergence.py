@@ -112,7 +112,7 @@ def _rows(results: dict) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """Two panels: mean path length with 95% band and the optimum; mean gap to optimum."""
-    from skytwin.experiments.plotting import plt, save
+    from skytwin.experiments.figures.plotting import plt, save
 
     fig, (ax, gx) = plt.subplots(1, 2, figsize=(11, 4.2))
     for m, c in results["curves"].items():

@@ -3,7 +3,7 @@
 ``skytwin study`` prints :func:`blocks`, from committed files (nothing is flown):
 
 - over runs: each study method's mean normalised score (the rank) and IQM
-  (:mod:`skytwin.experiments.runstats`: oracle time / method time, 0 for a failed
+  (:mod:`skytwin.experiments.statistics.runstats`: oracle time / method time, 0 for a failed
   mission) with its bootstrap interval over runs (``--bootstrap stratified``: rliable's
   stratified bootstrap), then the probability of improvement of
   the paper's pairs: DT over no DT, TD3 over DDPG, and each learner over its fixed-action
@@ -23,8 +23,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from skytwin.experiments.fig_card import ORACLE, evaluation_folder, load_runs
-from skytwin.experiments.hard import run_table
+from skytwin.experiments.figures.fig_card import ORACLE, evaluation_folder, load_runs
+from skytwin.experiments.tables.hard import run_table
 from skytwin.methods import METHODS, paired, yardstick
 from skytwin.paths import models_dir
 

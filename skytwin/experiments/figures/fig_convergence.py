@@ -29,7 +29,7 @@ from skytwin.experiments.common import (
     rolling,
     write_csv,
 )
-from skytwin.experiments.logs import curve_rows, episodes_to_reach, load_training_logs
+from skytwin.experiments.statistics.logs import curve_rows, episodes_to_reach, load_training_logs
 
 NAME = "fig_convergence"
 WINDOW = 20
@@ -93,7 +93,7 @@ def convergence_summary(logs: dict[str, dict], key: str) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """Draw the smoothed episode reward with its half-std band, one panel per group."""
-    from skytwin.experiments.plotting import plot_curves, plt, save
+    from skytwin.experiments.figures.plotting import plot_curves, plt, save
 
     groups = results.get("groups") or {"paper": results["logs"]}
     fig, axes = plt.subplots(1, len(groups), figsize=(6.5 * len(groups), 4.2), squeeze=False)

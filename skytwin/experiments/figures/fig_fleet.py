@@ -11,7 +11,7 @@ and UAV-UAV), and the share of the building cells known at the end: to the fleet
 maps' union) and to each UAV (the mean over the UAVs; the same with a shared twin).
 The PNG draws the mission time and the share each UAV knows. The CSV also has, per
 point with N > 1, the paired mission-time difference private - shared over the cities
-both complete (``skytwin.experiments.report.paired``).
+both complete (``skytwin.experiments.tables.report.paired``).
 
 Budget: ``budget.points`` fleet sizes spread over 1..4 (both ends kept), and with fewer
 than 3 points K = 10 only, so that ``skytwin reproduce --points`` holds its plan.
@@ -67,7 +67,7 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     """Fly every point; write the CSV (one row per method, K, N and twin)."""
     from skytwin.evaluate import fly_points
     from skytwin.experiments.common import grid_points
-    from skytwin.experiments.report import paired
+    from skytwin.experiments.tables.report import paired
 
     cfg, budget = cfg or Config(), budget or Budget()
     sizes = grid_points(FLEET_SIZES, budget.points)
@@ -106,7 +106,7 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
 
 def plot(results: list[dict], out: str | Path | None = None) -> Path:
     """Mission time (top) and known building share (bottom) against N, per K."""
-    from skytwin.experiments.plotting import plt, save, style
+    from skytwin.experiments.figures.plotting import plt, save, style
 
     ks = sorted({int(r["users"]) for r in results}) or list(USERS)
     fig, axes = plt.subplots(2, len(ks), figsize=(11, 7.5), sharex=True, squeeze=False)

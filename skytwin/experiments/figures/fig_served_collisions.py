@@ -1,6 +1,6 @@
 """Paper Fig. "served GUs and collisions": both per training episode, four methods.
 
-Same logs and style as :mod:`skytwin.experiments.fig_convergence` (trailing mean over 20
+Same logs and style as :mod:`skytwin.experiments.figures.fig_convergence` (trailing mean over 20
 episodes, band of half the std). A *collision* here is what the paper's r1 penalises:
 an averted collision (the shield cancelled the move) plus a crash (the move hit a true
 building); the CSV and the dashed lines also give crashes alone, since a crash is the
@@ -17,8 +17,8 @@ import numpy as np
 
 from skytwin.config import Config
 from skytwin.experiments.common import Budget, out_dir, write_csv
-from skytwin.experiments.fig_convergence import grouped_logs
-from skytwin.experiments.logs import curve_rows
+from skytwin.experiments.figures.fig_convergence import grouped_logs
+from skytwin.experiments.statistics.logs import curve_rows
 
 NAME = "fig_served_collisions"
 WINDOW = 20
@@ -44,7 +44,7 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """Per group a row of two panels: (a) served GUs, (b) collisions (crashes dashed)."""
-    from skytwin.experiments.plotting import plt, save
+    from skytwin.experiments.figures.plotting import plt, save
 
     groups = results.get("groups") or {"paper": results["logs"]}
     fig, axes = plt.subplots(
@@ -63,7 +63,7 @@ def plot(results: dict, out: str | Path | None = None) -> Path:
 
 def _draw_group(ax_s, ax_c, logs: dict, window: int) -> None:
     from skytwin.experiments.common import rolling
-    from skytwin.experiments.plotting import plot_curves, style
+    from skytwin.experiments.figures.plotting import plot_curves, style
 
     plot_curves(ax_s, logs, "gus_served", window, "GUs served per episode")
     plot_curves(ax_c, logs, "collisions", window, "collisions per episode (averted + crashes)")

@@ -30,7 +30,7 @@ from skytwin.experiments.common import (
     rolling,
     write_csv,
 )
-from skytwin.experiments.logs import load_training_logs
+from skytwin.experiments.statistics.logs import load_training_logs
 from skytwin.methods import METHODS
 
 NAME = "fig_trial"
@@ -117,7 +117,7 @@ def _rows(curves: dict) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """One row per group: (a) reward, (b) GUs served, (c) collisions, over runs."""
-    from skytwin.experiments.plotting import plt, save, style
+    from skytwin.experiments.figures.plotting import plt, save, style
 
     curves = results["curves"]
     fig, axes = plt.subplots(

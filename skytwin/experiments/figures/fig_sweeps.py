@@ -47,7 +47,7 @@ class Sweep:
 
     def plot(self, results: list[dict], out: str | Path | None = None) -> Path:
         """Mission time and completion rate against the knob."""
-        from skytwin.experiments.plotting import plot_sweep
+        from skytwin.experiments.figures.plotting import plot_sweep
 
         path = out_dir(out) / f"{self.name}.png"
         return plot_sweep(results, self.knob, self.axis_label, path, self.title)

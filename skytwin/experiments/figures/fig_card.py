@@ -10,8 +10,8 @@ over several training runs, ``results/evaluation/<suite>/seeds/<method>.json``
   intervals (``scipy.stats.binomtest``);
 - mission time / oracle over the missions both completed, mean and 95 % t-interval;
 - the normalised score (oracle time / method time, 0 for a failed mission,
-  :mod:`skytwin.experiments.runstats`): its IQM with a bootstrap interval over runs where there
-  are several runs.
+  :mod:`skytwin.experiments.statistics.runstats`): its IQM with a bootstrap interval
+  over runs where there are several runs.
 
 Writes ``fig_card.png`` and ``fig_card.csv``.
 """
@@ -87,7 +87,7 @@ def _wilson(k: int, n: int) -> tuple[float, float]:
 
 def card_row(method: str, runs: list[list[dict]], oracle: list[dict]) -> dict:
     """One method's line of the card (see the module docstring)."""
-    from skytwin.experiments.runstats import iqm_interval, score_matrix
+    from skytwin.experiments.statistics.runstats import iqm_interval, score_matrix
 
     ref = {r["scenario"]: r for r in oracle}
     flat = [r for run in runs for r in run]

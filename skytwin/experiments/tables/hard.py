@@ -3,9 +3,9 @@
 ``skytwin hard [--suite regulated-heavy]`` prints :func:`tables`, from the committed
 evaluations (``results/evaluation/<suite>/``; nothing is flown):
 
-- the evaluation table (:func:`skytwin.experiments.report.evaluation_table`);
+- the evaluation table (:func:`skytwin.experiments.tables.report.evaluation_table`);
 - the paired comparisons of the issue's targets, city by city
-  (:func:`skytwin.experiments.report.paired`): the best DT-assisted learned method
+  (:func:`skytwin.experiments.tables.report.paired`): the best DT-assisted learned method
   against its scripted yardstick, the best classical planner and the glide rules, and each
   DT-assisted method against its no-DT sibling;
 - over training runs (``seeds/<method>.json``): the mean normalised score (the rank: a
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skytwin.experiments.fig_card import load_runs
-from skytwin.experiments.report import evaluation_table, paired
+from skytwin.experiments.figures.fig_card import load_runs
+from skytwin.experiments.tables.report import evaluation_table, paired
 from skytwin.methods import METHODS
 from skytwin.methods import paired as method_pairs
 
@@ -95,10 +95,10 @@ def run_stats(
     for each ``(A, B)`` of ``pairs`` that both have runs; [] without the oracle.
 
     Methods are ranked by the **mean** normalised score
-    (:func:`skytwin.experiments.runstats.mean_score`, a failed mission scores 0), not by
+    (:func:`skytwin.experiments.statistics.runstats.mean_score`, a failed mission scores 0), not by
     the IQM, which trims the lowest quarter of the scores and so can hide up to 25 % of
     failed missions. Cities are paired with the oracle's by scenario id
-    (:func:`skytwin.experiments.runstats.score_matrix`; ValueError where the ids differ).
+    (:func:`skytwin.experiments.statistics.runstats.score_matrix`; ValueError where the ids differ).
     ``bootstrap`` picks the intervals' resampling (``runstats.BOOTSTRAPS``: whole runs,
     or rliable's stratified bootstrap).
 
@@ -108,8 +108,8 @@ def run_stats(
     each), ``value`` (P), ``low``, ``high`` (NaN when both have one run: a fixed rule has
     one run, and the interval then resamples the other side's).
     """
-    from skytwin.experiments.fig_card import ORACLE
-    from skytwin.experiments.runstats import (
+    from skytwin.experiments.figures.fig_card import ORACLE
+    from skytwin.experiments.statistics.runstats import (
         improvement_probability,
         iqm_interval,
         mean_score,

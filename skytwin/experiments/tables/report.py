@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skytwin.experiments import fig_sweeps
 from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
+from skytwin.experiments.figures import fig_sweeps
 from skytwin.methods import DEFAULT_MISSION_METHOD, METHODS, families
 from skytwin.methods import paired as method_pairs
 from skytwin.paths import models_dir, results_dir

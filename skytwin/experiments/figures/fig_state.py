@@ -89,7 +89,7 @@ def _cell_rows(results: dict) -> list[dict]:
 
 def plot(results: dict, out: str | Path | None = None) -> Path:
     """S1 (APF + communication disk) and S2 (known buildings + sensing disk)."""
-    from skytwin.experiments.plotting import plt, save
+    from skytwin.experiments.figures.plotting import plt, save
 
     cfg = results["cfg"]
     z_m = float(results["uav_m"][2])

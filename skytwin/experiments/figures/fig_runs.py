@@ -2,10 +2,10 @@
 
 Reads committed evaluations (nothing is flown) of the config's suite (``--suite``):
 
-- ``paper``: the study of the paper's claims (:mod:`skytwin.experiments.study`: its
+- ``paper``: the study of the paper's claims (:mod:`skytwin.experiments.tables.study`: its
   runs, the oracle and the yardsticks; DT / no DT, TD3 / DDPG, learner / yardstick);
 - another suite: ``results/evaluation/<suite>/`` with its runs in ``seeds/``
-  (:mod:`skytwin.experiments.hard`: DT / no DT and TD3 / DDPG of the hard recipes).
+  (:mod:`skytwin.experiments.tables.hard`: DT / no DT and TD3 / DDPG of the hard recipes).
 
 Left panel: each method's IQM of oracle time / method time (0 for a failed mission) with
 its 95 % bootstrap interval over runs, its mean score beside it, and on its right the
@@ -14,7 +14,7 @@ by the **mean** score, where a failed mission scores 0: the IQM trims the lowest
 of the scores, so a method that fails up to 25 % of its missions can top an IQM ranking
 (``scripted-ego-glide`` on ``regulated-heavy``: 93 % completed). Right panel: P(A > B)
 with its interval; 0.5 is no difference. The statistics are
-:func:`skytwin.experiments.hard.run_stats` (the run tables' too).
+:func:`skytwin.experiments.tables.hard.run_stats` (the run tables' too).
 Writes ``fig_runs.png`` and ``fig_runs.csv`` (per method: ``mean``, the IQM as ``value``
 with ``low`` / ``high``, and the runs' ``completed_min`` .. ``completed_max`` and
 ``crash_free_min`` .. ``crash_free_max``).
@@ -34,8 +34,8 @@ NAME = "fig_runs"
 
 def run(cfg: Config | None = None, out: str | Path | None = None) -> list[dict]:
     """The statistics of the config's suite; writes the CSV."""
-    from skytwin.experiments import hard, study
-    from skytwin.experiments.fig_card import evaluation_folder, load_runs, suite_of
+    from skytwin.experiments.figures.fig_card import evaluation_folder, load_runs, suite_of
+    from skytwin.experiments.tables import hard, study
 
     suite = suite_of(cfg or Config())
     if suite == "paper":
@@ -81,7 +81,7 @@ def _panel(ax, rows: list[dict], labels: list[str]) -> None:
 def _shares(ax, rows: list[dict]) -> None:
     """Each method's mean score (the rank) on ``ax``, its completed and crash-free shares
     as labels on the right."""
-    from skytwin.experiments.hard import share_span
+    from skytwin.experiments.tables.hard import share_span
 
     y = np.arange(len(rows))
     ax.plot([r["mean"] for r in rows], y, "x", color="tab:red", label="mean score (the rank)")
@@ -94,7 +94,7 @@ def _shares(ax, rows: list[dict]) -> None:
 def plot(results: list[dict], out: str | Path | None = None) -> Path:
     """Two panels: IQM and mean score per method, ranked by the mean, with its completed
     and crash-free shares; P(A > B) per pair (each with its interval)."""
-    from skytwin.experiments.plotting import plt, save
+    from skytwin.experiments.figures.plotting import plt, save
 
     methods = [r for r in results if r["kind"] == "method"]
     pairs = [r for r in results if r["kind"] == "pair"]

@@ -13,8 +13,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from skytwin.experiments import claims, hard, noisy, study
-from skytwin.experiments.report import (
+from skytwin.experiments.tables import claims, hard, noisy, study
+from skytwin.experiments.tables.report import (
     DENSE_DIR,
     EVALUATION_DIR,
     FIGURES_DIR,
@@ -52,12 +52,12 @@ def readme_blocks() -> dict[str, str]:
 
 
 def _claims_blocks() -> dict[str, str]:
-    """The fair trial's tables (:mod:`skytwin.experiments.claims`)."""
+    """The fair trial's tables (:mod:`skytwin.experiments.tables.claims`)."""
     return {"claims": claims.table(), "one-change": claims.one_change_table()}
 
 
 def _suite_blocks() -> dict[str, str]:
-    """The hard suites' tables (``skytwin.experiments.hard``), where evaluated."""
+    """The hard suites' tables (``skytwin.experiments.tables.hard``), where evaluated."""
     hard_dir = EVALUATION_DIR / "regulated-heavy"
     blocks = {}
     if hard_dir.is_dir():

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import bootstrap
 
-from skytwin.experiments.hard import DT_PAIRS
-from skytwin.experiments.report import EVALUATION_DIR, paired
+from skytwin.experiments.tables.hard import DT_PAIRS
+from skytwin.experiments.tables.report import EVALUATION_DIR, paired
 
 NOISY_DIR = EVALUATION_DIR / "noisy"
 

@@ -15,7 +15,7 @@ against DDPG), decided here over every shipped training run of both:
   training episode (averted plus crashes, the mean over a run's episodes; P over pairs
   of runs);
 - **mission time**: P(A > B) on the normalised scores (the reference's time over the
-  method's, 0 for a failed mission: :mod:`skytwin.experiments.runstats`), with its 95 %
+  method's, 0 for a failed mission: :mod:`skytwin.experiments.statistics.runstats`), with its 95 %
   bootstrap interval resampling whole runs.
 
 A claim **holds** where the interval lies above 0.5 (for the run-level measures,
@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from skytwin.experiments import runstats
 from skytwin.experiments.common import LEARNED_METHODS
+from skytwin.experiments.statistics import runstats
 from skytwin.methods import METHODS, MODELS_DIR
 from skytwin.paths import results_dir
 

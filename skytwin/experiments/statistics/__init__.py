@@ -1,0 +1,3 @@
+"""Statistics over training runs (IQM, bootstrap intervals, probability of improvement)
+and the training logs they read.
+"""
