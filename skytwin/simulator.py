@@ -149,6 +149,8 @@ class Simulator:
         self.true_height_m = height_map_m(scene, cfg.area)
         self.true_height_m.setflags(write=False)
         self._twin = make_twin(cfg, grid, self.true_height_m, rng)
+        drawn = cfg.radio.los == "probability"  # its own stream: the fading stays as it is
+        self._los_rng = rng.spawn(1)[0] if drawn else None
         self.truth_view = TruthView(self.true_height_m)
         self._coverage = CoverageMap(grid)
         self._users = [tuple(u) for u in scene.users_m.tolist()]
@@ -368,16 +370,31 @@ class Simulator:
     def _rates_bps(self, k: int) -> tuple[float, float]:
         """(R_bu, R_uk) this slot for GU k, with fading from the simulator's rng."""
         radio, pos, user = self.cfg.radio, self._pos, self._users[k]
+        dist = np.array([math.dist(pos, radio.bs_m), math.dist(pos, user)])
+        link_los = self._link_los(pos, user)
+        loss = large_scale_loss_db(dist, link_los, radio, pos[2])
+        power = fading_power(self._rng, link_los, radio)
+        r_bu, r_uk = rate_bps(np.array([radio.p_bs_dbm, radio.p_uav_dbm]), loss, power, radio)
+        return float(r_bu), float(r_uk)
+
+    def _link_los(self, pos: tuple, user: tuple) -> np.ndarray:
+        """(2,) bool: LoS of the BS-UAV and the UAV-GU link this slot (``radio.los``).
+
+        ``geometry``: the BS-UAV link always (the paper), the UAV-GU link where its segment
+        meets no building. ``probability``: each drawn from the 3GPP model's LoS probability
+        at the UAV's height and the links' horizontal distances.
+        """
+        if self._los_rng is not None:
+            from skytwin.radio.aerial import los_probability
+
+            bs = self.cfg.radio.bs_m
+            d2 = np.array([math.dist(pos[:2], bs[:2]), math.dist(pos[:2], user[:2])])
+            return self._los_rng.random(2) < los_probability(self.cfg.radio.model, d2, pos[2])
         boxes = self._los_index.candidates(pos, user)
         los = not boxes or bool(
             line_of_sight(pos, user, self.scene.box_min_m[boxes], self.scene.box_max_m[boxes])[0]
         )
-        dist = np.array([math.dist(pos, radio.bs_m), math.dist(pos, user)])
-        link_los = np.array([True, los])
-        loss = large_scale_loss_db(dist, link_los, radio)
-        power = fading_power(self._rng, link_los, radio)
-        r_bu, r_uk = rate_bps(np.array([radio.p_bs_dbm, radio.p_uav_dbm]), loss, power, radio)
-        return float(r_bu), float(r_uk)
+        return np.array([True, los])
 
 
 def _check_schedule(schedule: Sequence[int], n_users: int) -> np.ndarray:

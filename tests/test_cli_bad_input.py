@@ -28,6 +28,10 @@ CONFIG_CASES = {  # class -> (extra arguments, message)
     "override unknown key": (["--set", "nope.x=1"], "unknown config section"),
     "override without =": (["--set", "uav.v_max_mps"], "expected section.field=value"),
     "override out of range": (["--set", "uav.v_max_mps=-3"], "out of range"),
+    "unknown radio model": (
+        ["--set", "radio.model=okumura"],
+        "radio.model = 'okumura' is unknown; allowed: paper, 3gpp-uma-av, 3gpp-umi-av, 3gpp-rma-av",
+    ),
 }
 OUT_OPTION = {
     "train": "--out",

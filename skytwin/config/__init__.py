@@ -24,7 +24,9 @@ from skytwin.config.checks import ConfigError, Validated, ranged
 from skytwin.config.sections import (
     BOUNDARY_MODES,
     FOOTPRINTS,
+    LOS_MODELS,
     ON_CRASH,
+    RADIO_MODELS,
     SENSING_MODELS,
     AreaConfig,
     CityConfig,
@@ -41,7 +43,8 @@ from skytwin.config.sections import (
 )
 
 __all__ = [
-    "BOUNDARY_MODES", "FOOTPRINTS", "ON_CRASH", "SENSING_MODELS", "AreaConfig", "CityConfig",
+    "BOUNDARY_MODES", "FOOTPRINTS", "LOS_MODELS", "ON_CRASH", "RADIO_MODELS", "SENSING_MODELS",
+    "AreaConfig", "CityConfig",
     "Config", "ConfigError", "EnergyConfig", "FleetConfig", "MissionConfig", "RadioConfig",
     "RewardConfig", "SchedulerConfig", "SensingConfig", "SlotConfig", "TD3Config",
     "UavConfig", "Validated", "from_dict", "load_config", "parse_overrides", "ranged",

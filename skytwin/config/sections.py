@@ -23,6 +23,13 @@ drawn in the state and revealed by sensing: ``cone``, z tan(beta) (the cone's gr
 footprint: ground points within the paper's range z / cos(beta) as a 3-D distance), or
 ``disk``, z / cos(beta) taken as a horizontal radius (as the paper's state section draws
 the circles of radius d_sen and d_com). Service always uses the 3-D distance z / cos(beta_com)."""
+RADIO_MODELS = ("paper", "3gpp-uma-av", "3gpp-umi-av", "3gpp-rma-av")
+"""``radio.model``: the paper's free space plus a fixed LoS / NLoS excess, or a 3GPP TR
+36.777 aerial-vehicle model (urban macro, urban micro, rural macro;
+``skytwin.radio.aerial``)."""
+LOS_MODELS = ("geometry", "probability")
+"""``radio.los``: a link is LoS when its segment meets no building (the paper; the BS-UAV
+link always LoS), or drawn each slot from the 3GPP model's LoS probability."""
 ON_CRASH = ("stay", "end")
 """``uav.on_crash``: the UAV stays where it was and the episode goes on (the paper's
 suite, as measured so far), or the crash ends the mission (the UAV is lost)."""
@@ -197,12 +204,28 @@ class RadioConfig(Validated):
     footprint: str = "cone"
     """Which reading of the footprints' radius (:data:`FOOTPRINTS`): ``cone`` (z tan(beta),
     the default) or ``disk`` (z / cos(beta), horizontal)."""
+    model: str = "paper"
+    """The path loss (:data:`RADIO_MODELS`): ``paper`` (free space + gamma_LoS / gamma_NLoS)
+    or a 3GPP aerial model, whose loss replaces the free space and the gammas."""
+    los: str = "geometry"
+    """Where a link's LoS comes from (:data:`LOS_MODELS`); ``probability`` needs a 3GPP
+    model."""
 
     def _check(self) -> None:
-        if self.footprint not in FOOTPRINTS:
+        for name, allowed in (
+            ("footprint", FOOTPRINTS),
+            ("model", RADIO_MODELS),
+            ("los", LOS_MODELS),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(
+                    f"radio.{name} = {getattr(self, name)!r} is unknown; allowed: "
+                    f"{', '.join(allowed)}"
+                )
+        if self.los == "probability" and self.model == "paper":
             raise ConfigError(
-                f"RadioConfig.footprint = {self.footprint!r} is unknown; allowed: "
-                f"{', '.join(FOOTPRINTS)}"
+                "radio.los = 'probability' needs a 3GPP model's LoS probability; set "
+                f"radio.model to one of {', '.join(RADIO_MODELS[1:])}, or radio.los = 'geometry'"
             )
 
 

@@ -92,6 +92,11 @@ class BatchWorld:
     """
 
     def __init__(self, cfg: Config, num_envs: int, shield_mode: str) -> None:
+        if cfg.radio.los != "geometry":
+            raise ValueError(
+                f"radio.los = {cfg.radio.los!r} is not batched yet; the batched env draws no"
+                " LoS (radio.los = 'geometry')"
+            )
         if not cfg.sensing.exact:
             raise ValueError(
                 f"sensing.model = {cfg.sensing.model!r} is not batched yet; the batched env"
@@ -218,7 +223,10 @@ class BatchWorld:
             k = out.served_user[idx]
             link_los = np.column_stack([np.ones(len(idx), bool), los[idx]])
             loss = large_scale_loss_db(
-                np.column_stack([dist_bs[idx], dist_user[idx]]), link_los, radio
+                np.column_stack([dist_bs[idx], dist_user[idx]]),
+                link_los,
+                radio,
+                self.pos_m[idx, 2:3],
             )
             power = _fading(rngs, idx, link_los, radio)
             tx = np.array([radio.p_bs_dbm, radio.p_uav_dbm])

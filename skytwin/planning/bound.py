@@ -68,7 +68,9 @@ def service_floor_slots(cfg: Config) -> int:
     """Least number of slots any GU needs (1 with fading; see the module docstring)."""
     if cfg.radio.fading:
         return 1
-    loss = large_scale_loss_db(cfg.uav.z_min_m, True, cfg.radio)
+    # the least loss of any position: directly above the GU at the lowest altitude (every
+    # model's LoS loss grows with the distance and, at distance = height, with the height)
+    loss = large_scale_loss_db(cfg.uav.z_min_m, True, cfg.radio, cfg.uav.z_min_m)
     best_bit = float(rate_bps(cfg.radio.p_uav_dbm, loss, 1.0, cfg.radio)) * cfg.slot.delta2_s
     return max(1, math.ceil(cfg.mission.data_mbit * 1e6 / best_bit - 1e-12))
 

@@ -47,7 +47,7 @@ def slots_needed(points_m: np.ndarray, user_m: np.ndarray, cfg: Config, fade_mar
     fade = 10.0 ** (-fade_margin_db / 10.0) if cfg.radio.fading else 1.0
     r_bu = bs_uav_rate_bps(pts, cfg.radio, fade)
     dist = np.linalg.norm(pts - np.asarray(user_m, dtype=float), axis=1)
-    loss = large_scale_loss_db(dist, True, cfg.radio)
+    loss = large_scale_loss_db(dist, True, cfg.radio, pts[:, 2])
     r_uk = rate_bps(cfg.radio.p_uav_dbm, loss, fade, cfg.radio)
     bits = np.minimum(r_bu, r_uk) * cfg.slot.delta2_s
     with np.errstate(divide="ignore"):

@@ -9,7 +9,10 @@ Model (docs/design.md section 1):
     R [bit/s] = B log2(1 + p |h|^2 / N_0), |h|^2 = 10^(-LSF/10) * fading power;
     R_eff = min(R_bu, R_uk); data per slot M = R_eff * delta_2.
 The BS-UAV link is always LoS (paper's assumption). A link exists only inside the
-communication cone: 3-D distance <= z / cos(beta_com).
+communication cone: 3-D distance <= z / cos(beta_com). With ``radio.model`` a 3GPP
+aerial model (``skytwin.radio.aerial``) its median path loss at the UAV's height replaces
+the free space and the gammas; with ``radio.los = "probability"`` the simulator draws
+each link's LoS from that model's LoS probability.
 
 Choice where the paper is silent: distances below 1 m are clamped to 1 m before the
 logarithm, so a GU directly under a UAV at 0 m never yields an infinite rate.
@@ -50,18 +53,32 @@ def free_space_loss_db(distance_m: float | np.ndarray, carrier_hz: float) -> np.
 
 
 def large_scale_loss_db(
-    distance_m: float | np.ndarray, los: bool | np.ndarray, radio: RadioConfig
+    distance_m: float | np.ndarray,
+    los: bool | np.ndarray,
+    radio: RadioConfig,
+    height_m: float | np.ndarray | None = None,
 ) -> np.ndarray:
-    """Large-scale fading LSF [dB]: free-space loss plus gamma_LoS or gamma_NLoS.
+    """Large-scale fading LSF [dB] of ``radio.model``.
+
+    ``paper``: free-space loss plus gamma_LoS or gamma_NLoS. A 3GPP aerial model: its
+    median path loss at the UAV's height (:func:`skytwin.radio.aerial.path_loss_db`).
 
     Args:
-        distance_m: link distance(s) [m].
+        distance_m: 3-D link distance(s) [m]; clamped to >= 1 m.
         los: True for LoS, False for NLoS; broadcast against ``distance_m``.
         radio: the link budget.
+        height_m: the UAV's height(s) [m]; needed by the 3GPP models only.
 
     Returns:
-        LSF [dB], the broadcast shape of ``distance_m`` and ``los``.
+        LSF [dB], the broadcast shape of ``distance_m``, ``los`` (and ``height_m``).
     """
+    if radio.model != "paper":
+        if height_m is None:
+            raise ValueError(f"radio.model = {radio.model!r} needs the UAV's height_m")
+        from skytwin.radio.aerial import path_loss_db
+
+        d = np.maximum(np.asarray(distance_m, dtype=float), MIN_DISTANCE_M)
+        return path_loss_db(radio.model, d, height_m, los, radio.carrier_hz)
     excess_db = np.where(los, radio.gamma_los_db, radio.gamma_nlos_db)
     return free_space_loss_db(distance_m, radio.carrier_hz) + excess_db
 
@@ -98,8 +115,9 @@ def bs_uav_rate_bps(
         radio: the link budget (``bs_m`` is the BS antenna).
         fading_power: Rician fading power of the link, broadcastable to (...).
     """
-    offset = np.asarray(uav_m, dtype=float) - np.asarray(radio.bs_m, dtype=float)
-    loss = large_scale_loss_db(np.linalg.norm(offset, axis=-1), True, radio)
+    uav = np.asarray(uav_m, dtype=float)
+    offset = uav - np.asarray(radio.bs_m, dtype=float)
+    loss = large_scale_loss_db(np.linalg.norm(offset, axis=-1), True, radio, uav[..., 2])
     return rate_bps(radio.p_bs_dbm, loss, fading_power, radio)
 
 
@@ -122,10 +140,10 @@ def uav_gu_rates_bps(
     Returns:
         (K,) rates [bit/s]. The cone is not applied here: see ``in_comm_cone``.
     """
-    dist = np.linalg.norm(
-        np.asarray(users_m, dtype=float) - np.asarray(uav_m, dtype=float), axis=-1
-    )
-    return rate_bps(radio.p_uav_dbm, large_scale_loss_db(dist, los, radio), fading_power, radio)
+    uav = np.asarray(uav_m, dtype=float)
+    dist = np.linalg.norm(np.asarray(users_m, dtype=float) - uav, axis=-1)
+    loss = large_scale_loss_db(dist, los, radio, uav[..., 2])
+    return rate_bps(radio.p_uav_dbm, loss, fading_power, radio)
 
 
 def comm_range_m(altitude_m: float | np.ndarray, beta_com_rad: float) -> np.ndarray:
