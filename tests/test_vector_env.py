@@ -133,6 +133,12 @@ def test_same_transitions_with_the_disk_footprint(footprint):
     assert_same_run(get_method("dt-td3"), cfg, steps=60)
 
 
+@pytest.mark.parametrize("model", ["3gpp-uma-av", "3gpp-rma-av"])
+def test_same_transitions_under_a_3gpp_channel(model):
+    cfg = _quick(Config().override({"radio.model": model}))
+    assert_same_run(get_method("dt-td3-ego-safe"), cfg, steps=60)
+
+
 def test_same_transitions_with_the_approach_reward():
     method = dataclasses.replace(get_method("dt-td3"), reward="paper-approach")
     assert_same_run(method, _quick(Config()), steps=60)
@@ -265,6 +271,14 @@ def test_copy_false_returns_the_kept_array_copy_true_a_fresh_one():
         ({"residual": "glide-safe"}, "residual"),
         ({"state": "maps-veto"}, "maps-veto"),
         ({"config": Config().override({"sensing.model": "isac"})}, "sensing.model"),
+        (
+            {
+                "config": Config().override(
+                    {"radio.model": "3gpp-uma-av", "radio.los": "probability"}
+                )
+            },
+            "radio.los",
+        ),
         ({"render_mode": "rgb_array"}, "render"),
         ({"reward": "nonsense"}, "reward"),
         ({"state": "ego", "frame": "cone"}, "target frame"),
