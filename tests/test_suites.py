@@ -361,3 +361,32 @@ def test_the_safe_glide_heads_around_a_known_building_above_the_ceiling():
     assert math.isclose(turn_rad, want_rad, abs_tol=1e-9)
     height[30:32, 40:60] = 100.0  # below the ceiling: overflown, no detour
     np.testing.assert_array_equal(detour_point_m(sim, np.array(user), cfg), user)
+
+
+@pytest.mark.parametrize("name", ["itu-suburban", "itu-urban", "itu-high-rise"])
+def test_an_itu_suite_reaches_its_p1410_preset(name):
+    """alpha within 0.02, beta exactly, gamma within 5 % over 4 held-out cities (issue 40)."""
+    from skytwin.suites.difficulty import built_up
+
+    suite = load_suite(name)
+    got = built_up(suite.config, 4)
+    assert got["alpha"] == pytest.approx(suite.itu["alpha"], abs=0.02)
+    assert got["beta_per_km2"] == suite.itu["beta_per_km2"]
+    assert got["gamma_m"] == pytest.approx(suite.itu["gamma_m"], rel=0.05)
+
+
+def test_built_up_statistics_of_a_hand_made_city(monkeypatch):
+    """Two 10 x 20 m buildings of 3 m and 4 m on 1 km^2: alpha 4e-4, beta 2, gamma 2.5 m."""
+    from skytwin.suites import difficulty
+    from skytwin.world.scene import Scene
+
+    scene = Scene(
+        box_min_m=np.array([[100.0, 100.0, 0.0], [300.0, 300.0, 0.0]]),
+        box_max_m=np.array([[110.0, 120.0, 3.0], [310.0, 320.0, 4.0]]),
+        users_m=np.array([[500.0, 500.0, 0.0]]),
+    )
+    monkeypatch.setattr(difficulty, "suite_scenes", lambda cfg, n, name=None: [(cfg, scene, 0)])
+    got = difficulty.built_up(Config(), 1)
+    assert got["alpha"] == pytest.approx(400 / 1e6)
+    assert got["beta_per_km2"] == 2.0
+    assert got["gamma_m"] == pytest.approx(((9 + 16) / 4) ** 0.5)

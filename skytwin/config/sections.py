@@ -65,7 +65,7 @@ class AreaConfig(Validated):
 class CityConfig(Validated):
     """Random city generation (docs/design.md section 2)."""
 
-    n_buildings: int = _rng(8, 0, 500)
+    n_buildings: int = _rng(8, 0, 5000)
     """Number of buildings; ignored when obstacle_ratio is set."""
     obstacle_ratio: float | None = _rng(None, 0.0, 0.2)
     """Target total building volume / area volume; None means use n_buildings. At most

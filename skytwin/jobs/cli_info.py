@@ -70,7 +70,7 @@ def suites(
     from skytwin.outputs import write_text
     from skytwin.paths import results_dir, shipped
     from skytwin.suites import SuiteError, load_suite, suite_names
-    from skytwin.suites.difficulty import geometry, load_measured, measured_path
+    from skytwin.suites.difficulty import built_up, geometry, load_measured, measured_path
     from skytwin.suites.difficulty import measure as fly
 
     names = [n.strip() for n in only.split(",")] if only else list(suite_names())
@@ -83,6 +83,8 @@ def suites(
         draws = min(cities, SCENE_SUITE_DRAWS) if suite.scene else cities
         row = {"description": suite.description, "sources": list(suite.sources)}
         row |= geometry(suite.config, draws, suite.scene)
+        if suite.itu:
+            row["itu"] = suite.itu | {"reached": built_up(suite.config, draws, suite.scene)}
         if measure:
             times = fly(suite.config, cities, suite.scene)
             write_text(measured_path(results_dir(), suite.name), json.dumps(times, indent=2) + "\n")
@@ -108,6 +110,13 @@ def _suite_line(name: str, row: dict) -> str:
         f"{row['above_ceiling_share']:.0%}, schedule legs meeting one "
         f"{row['legs_blocked_share']:.0%} ({row['cities']} cities)"
     )
+    if "itu" in row:
+        itu, got = row["itu"], row["itu"]["reached"]
+        text += (
+            f"\n  ITU-R P.1410 alpha {got['alpha']:.3f} (preset {itu['alpha']}), beta "
+            f"{got['beta_per_km2']:.0f}/km^2 ({itu['beta_per_km2']}), gamma {got['gamma_m']:.1f} m "
+            f"({itu['gamma_m']}), reached over {got['cities']} cities"
+        )
     m = row["measured"]
     if not m:
         return text + "\n  mission times: not measured (skytwin suites --measure)"

@@ -2,7 +2,8 @@
 
 A suite is ``skytwin/suites/<name>.toml``: a ``[suite]`` table (``description``, the
 ``sources`` of its numbers, optionally a shipped ``scene`` it flies instead of
-generated cities) and a ``[config]`` table with the config values that differ from the
+generated cities, optionally the ``itu`` preset its city generator is set to) and a
+``[config]`` table with the config values that differ from the
 paper's defaults. ``mission.seed_block`` gives each suite its own held-out, mission and
 validation cities (``skytwin.seeds``). ``paper`` is the defaults, bit for bit.
 
@@ -36,6 +37,8 @@ class Suite:
         sources: where each of its numbers comes from.
         config: the validated config of the suite.
         scene: a shipped scenario file the suite flies (GU draws over it), else None.
+        itu: the ITU-R P.1410 preset the suite's cities are built to (``alpha``,
+            ``beta_per_km2``, ``gamma_m``), else None.
     """
 
     name: str
@@ -43,6 +46,7 @@ class Suite:
     sources: tuple[str, ...]
     config: Config
     scene: str | None = None
+    itu: dict[str, float] | None = None
 
 
 def suite_names() -> tuple[str, ...]:
@@ -80,7 +84,8 @@ def load_suite(name: str) -> Suite:
     except ConfigError as err:
         raise SuiteError(f"suite {name!r} ({path}): {err}") from err
     sources = tuple(meta.get("sources", ()))
-    return Suite(name, str(meta.get("description", "")), sources, cfg, meta.get("scene"))
+    itu = meta.get("itu")
+    return Suite(name, str(meta.get("description", "")), sources, cfg, meta.get("scene"), itu)
 
 
 def suite_config(name: str | None, overrides: dict[str, Any] | None = None) -> Config:

@@ -7,6 +7,11 @@ Geometry (fast, computed on the suite's first held-out cities, :func:`geometry`)
 - ``legs_blocked_share``: legs of the schedule (the start, then the GUs in the
   scheduler's order) whose straight line at the ceiling meets such a building.
 
+Built-up statistics (fast, :func:`built_up`): the ITU-R P.1410 parameters the cities
+reach, for a suite with an ITU-R preset to be read beside it: alpha, the share of the
+area under buildings; beta, buildings per km^2; gamma, the Rayleigh scale of the
+building heights (its maximum-likelihood estimate, sqrt(mean h^2 / 2)).
+
 Mission times (slow: missions flown, :func:`measure`): the fixed rule
 (``scripted-map-narrow``: full speed, climb, fly at the target, the issue's yardstick)
 and ``planner-oracle``, mean over the completed missions of the first held-out cities,
@@ -69,6 +74,27 @@ def geometry(cfg: Config, cities: int = 20, scene_name: str | None = None) -> di
     return {
         "above_ceiling_share": float(tall / max(total, 1)),
         "legs_blocked_share": float(blocked / max(legs, 1)),
+        "cities": cities,
+    }
+
+
+def built_up(cfg: Config, cities: int = 20, scene_name: str | None = None) -> dict[str, float]:
+    """ITU-R P.1410's alpha, beta and gamma over the suite's first held-out cities.
+
+    Returns:
+        ``{"alpha", "beta_per_km2", "gamma_m", "cities"}``: the area share under
+        footprints, the buildings per km^2 and sqrt(mean h^2 / 2) over every building.
+    """
+    area_m2, shares, counts, squares = cfg.area.size_x_m * cfg.area.size_y_m, [], [], []
+    for _, scene, _ in suite_scenes(cfg, cities, scene_name):
+        sides = scene.box_max_m - scene.box_min_m
+        shares.append(float(np.prod(sides[:, :2], axis=1).sum()) / area_m2)
+        counts.append(scene.n_buildings)
+        squares.extend((sides[:, 2] ** 2).tolist())
+    return {
+        "alpha": float(np.mean(shares)),
+        "beta_per_km2": float(np.mean(counts)) / (area_m2 / 1e6),
+        "gamma_m": float(np.sqrt(np.mean(squares) / 2.0)) if squares else 0.0,
         "cities": cities,
     }
 
