@@ -8,9 +8,8 @@ registry: every name, help text and list (``families``, ``paired``, ``tagged``,
 :class:`skytwin.policy.Policy` interface, ``reset(env)`` then ``act(obs, env)`` each
 slot, so evaluation and the mission command treat them alike.
 
-This module is data and queries only: the env a method flies is built by
-:func:`skytwin.env.factory.make_env` (and ``make_vec_env``), its policy is loaded by
-:func:`skytwin.agents.policies.load_policy`. Both read the registry; it imports neither.
+Data and queries only: :func:`skytwin.env.factory.make_env` builds a method's env and
+:func:`skytwin.agents.policies.load_policy` its policy; the registry imports neither.
 
 The paper's four are ``dt-td3``, ``td3``, ``dt-ddpg``, ``ddpg`` (its state, absolute
 heading, cancelling shield, vetoed band). With DT the shield and the state use the twin
@@ -245,14 +244,13 @@ TAGS = {
     "yardstick": "a fixed action in a learned method's env, what learning must beat",
     "planner": "a classical planner",
     "superseded": "a learned recipe that a later one replaced (results/REPORT.md)",
+    "energy": "minimises energy, not time (not flown in the paper's time figures)",
 }
 """Tag -> what it says (:attr:`Method.tags`, ``skytwin methods --tag``)."""
 
 _SUPERSEDED = ("superseded",)
-"""The ``ego-link`` learners: results/REPORT.md flies the safe glide and the residual
-pair "in place of the superseded ``ego-link`` learners" in its hard-suite figure
-(``fig_room``). The steps between (``*-ego-near``, ``*-ego-seen``) are not called
-superseded there and stay untagged."""
+"""The ``ego-link`` learners, "superseded" in results/REPORT.md's hard-suite figure; the
+steps between (``*-ego-near``, ``*-ego-seen``) are not called so there: untagged."""
 
 
 def _with_tags(method: Method) -> Method:
@@ -289,6 +287,8 @@ METHODS: dict[str, Method] = {
         ),
         Method("planner-oracle", "planner", "twin", "full-knowledge planner",
                planner="planner-oracle"),
+        Method("planner-oracle-energy", "planner", "twin", "full-knowledge planner, least energy",
+               planner="planner-oracle-energy", tags=("energy",)),
         Method("planner-twin", "planner", "twin", "twin-map replanner", planner="planner-twin"),
         Method("planner-free", "planner", "twin",
                "free-space replanner on the twin (unknown = free), oracle's altitude choice",

@@ -45,7 +45,8 @@ TRAIN_DIR = shipped("results/train")
 """The shipped training logs (the convergence figures read them)."""
 LEARNED_METHODS = tuple(name for name, m in METHODS.items() if m.faithful)
 """The paper's four methods, from the registry (``Method.faithful``)."""
-PLANNERS = tuple(name for name, m in METHODS.items() if m.kind == "planner")
+PLANNERS = tuple(n for n, m in METHODS.items() if m.kind == "planner" and "energy" not in m.tags)
+"""The time planners (the least-energy reference is flown where energy is compared)."""
 SWEEP_METHODS = LEARNED_METHODS + PLANNERS
 EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe")
 """Our documented change (egocentric state, trained and flown with the substituting

@@ -22,7 +22,7 @@ from skytwin.planning.portfolio import Candidate, Flight, best_flight, portfolio
 from skytwin.planning.twin import TwinReplanner
 from skytwin.policy import Policy
 
-PLANNERS = ("planner-oracle", "planner-twin", "planner-free")
+PLANNERS = ("planner-oracle", "planner-oracle-energy", "planner-twin", "planner-free")
 
 
 def _sim(env: Any) -> Any:
@@ -64,13 +64,16 @@ class OraclePlanner:
         replanners = {name: _maker(name, self.cfg) for name in REPLANNERS}
         return portfolio(plan, sim.shield_mode, exact, self.cfg, True, replanners)
 
+    objective = "time"
+    """What the chosen flight minimises (``portfolio.OBJECTIVES``)."""
+
     def reset(self, env: Any) -> None:
         """Choose the flight: every candidate flown ahead on copies of the episode."""
         sim = _sim(env)
         self._slot = 0
         self.live: OwnPlan | None = None
         self.flight, self.replays = best_flight(
-            getattr(env, "unwrapped", env), self.candidates(sim)
+            getattr(env, "unwrapped", env), self.candidates(sim), self.objective
         )
 
     def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
@@ -213,6 +216,24 @@ class FreeSpacePlanner(TwinPlanner):
         return super().act(obs, env)
 
 
+class EnergyOraclePlanner(OraclePlanner):
+    """The least-energy reference (``planner-oracle-energy``): :mod:`skytwin.planning.frugal`.
+
+    Clairvoyant as :class:`OraclePlanner`; it commands the completed flight of least
+    energy among the time portfolio and its rules flown again at the range and endurance
+    speeds.
+    """
+
+    name = "planner-oracle-energy"
+    objective = "energy"
+
+    def candidates(self, sim: Any) -> list[Candidate]:
+        """The time portfolio plus its rules slowed to the frugal speeds."""
+        from skytwin.planning.frugal import energy_portfolio
+
+        return energy_portfolio(super().candidates(sim), self.cfg)
+
+
 REPLANNERS = ("planner-twin", "planner-free")
 """The replanning methods the reference flies as candidates (as they fly)."""
 
@@ -229,6 +250,8 @@ def make_planner(name: str, cfg: Config) -> Policy:
     """
     if name == "planner-oracle":
         return OraclePlanner(cfg)
+    if name == "planner-oracle-energy":
+        return EnergyOraclePlanner(cfg)
     if name == "planner-twin":
         return TwinPlanner(cfg)
     if name == "planner-free":

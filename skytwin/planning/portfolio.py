@@ -87,6 +87,7 @@ class Flight:
         moved: (slots,) the move was flown (not cancelled by the shield, no crash).
         completed: every GU served and no crash.
         cut: the flight was stopped before its end (it could not win).
+        energy_j: the energy it spent (``skytwin.energy``) [J].
     """
 
     label: str
@@ -96,6 +97,7 @@ class Flight:
     moved: np.ndarray
     completed: bool
     cut: bool = False
+    energy_j: float = float("nan")
 
     @property
     def slots(self) -> int:
@@ -202,34 +204,54 @@ def _policy_maker(method: Method) -> Callable[[], Policy]:
     return make
 
 
-def best_flight(env: Any, candidates: list[Candidate]) -> tuple[Flight, list[Flight]]:
-    """The completed replay of fewest slots (module docstring), and every replay.
+OBJECTIVES = ("time", "energy")
+"""What :func:`best_flight` minimises: slots flown, or the energy spent."""
+
+
+def best_flight(
+    env: Any, candidates: list[Candidate], objective: str = "time"
+) -> tuple[Flight, list[Flight]]:
+    """The completed replay of fewest slots (or least energy), and every replay.
 
     Ties go to the earlier candidate. When none completes: the first candidate's replay
-    (never cut: nothing completed to cut it).
+    (never cut: nothing completed to cut it). A candidate is cut once it has spent as
+    many slots (``time``) or joules (``energy``) as the best replay so far.
 
     Args:
         env: the reference's env, just reset (its simulator is not stepped).
         candidates: the portfolio, the fallback first.
+        objective: one of :data:`OBJECTIVES`.
     """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective {objective!r}; allowed: {', '.join(OBJECTIVES)}")
     sim = env.unwrapped.sim
+    by_time = objective == "time"
     best: Flight | None = None
     replays = []
     for cand in candidates:
-        cap = best.slots if best is not None else None
-        flown = fly_candidate(cand, env, cap)
+        cap = best.slots if best is not None and by_time else None
+        energy_cap = best.energy_j if best is not None and not by_time else None
+        flown = fly_candidate(cand, env, cap, energy_cap)
         if flown.cut or (not flown.completed and replays):
             replays.append(flown)
             continue
         again = replay(flown, env, sim)
         replays.append(again)
-        if again.completed and (best is None or again.slots < best.slots):
+        better = best is None or (
+            again.slots < best.slots if by_time else again.energy_j < best.energy_j
+        )
+        if again.completed and better:
             best = again
     return (best if best is not None else replays[0]), replays
 
 
-def fly_candidate(cand: Candidate, env: Any, cap: int | None = None) -> Flight:
-    """Fly ``cand`` on a copy of ``env``'s simulator in its own env; cut after ``cap`` slots."""
+def fly_candidate(
+    cand: Candidate, env: Any, cap: int | None = None, energy_cap_j: float | None = None
+) -> Flight:
+    """Fly ``cand`` on a copy of ``env``'s simulator in its own env, cut at a cap.
+
+    The caps: ``cap`` slots, or ``energy_cap_j`` joules spent.
+    """
     ref = env.unwrapped
     fork = ref.sim.fork(cand.method.boundary)
     if cand.full_map:
@@ -239,7 +261,7 @@ def fly_candidate(cand: Candidate, env: Any, cap: int | None = None) -> Flight:
     own, obs = _env_on(cand.method, ref.cfg, fork)
     policy = cand.make_policy()
     policy.reset(own)
-    return _fly(cand.label, own, obs, policy.act, cap)
+    return _fly(cand.label, own, obs, policy.act, cap, energy_cap_j)
 
 
 def replay(flight: Flight, env: Any, sim: Any) -> Flight:
@@ -286,8 +308,10 @@ def _env_on(method: Method, cfg: Any, sim: Any) -> tuple[Any, Any]:
     return env, obs
 
 
-def _fly(label: str, env: Any, obs: Any, act: Callable, cap: int | None) -> Flight:
-    """Fly ``act`` in ``env`` from observation ``obs`` to the end or ``cap`` slots, recording.
+def _fly(
+    label: str, env: Any, obs: Any, act: Callable, cap: int | None, energy_cap_j=None
+) -> Flight:
+    """Fly ``act`` in ``env`` from observation ``obs`` to the end or a cap, recording.
 
     What is recorded is what reached the simulator (the action after every wrapper).
     """
@@ -306,7 +330,9 @@ def _fly(label: str, env: Any, obs: Any, act: Callable, cap: int | None) -> Flig
     sim.step = recorded
     done, cut = False, False
     while not done:
-        if cap is not None and sim.t >= cap:
+        if (cap is not None and sim.t >= cap) or (
+            energy_cap_j is not None and sim.energy_j >= energy_cap_j
+        ):
             cut = True
             break
         obs, _, terminated, truncated, _ = env.step(act(obs, env))
@@ -320,4 +346,5 @@ def _fly(label: str, env: Any, obs: Any, act: Callable, cap: int | None) -> Flig
         np.array(moved, dtype=bool),
         completed,
         cut,
+        float(sim.energy_j),
     )
