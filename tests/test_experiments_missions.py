@@ -148,3 +148,15 @@ def test_a_missing_policy_stops_the_sweep_with_a_clear_error(tmp_path):
     budget = _budget({"dt-td3": str(tmp_path / "missing.pt")}, methods=("dt-td3",), points=1)
     with pytest.raises(MethodError, match="missing.pt"):
         make_figure("datasize", cfg=CFG, out=tmp_path, budget=budget)
+
+
+def test_the_channels_figure_flies_each_model_on_the_same_cities(tmp_path, policies):
+    """One row per channel model and method; the same cities each time (issue 40)."""
+    from skytwin.config import RADIO_MODELS
+
+    budget = _budget(policies, scenarios=2, methods=("scripted-ego-glide-safe",))
+    made = make_figure("channels", cfg=CFG, out=tmp_path, budget=budget)
+    assert made["png"].stat().st_size > 10_000
+    rows = read_csv(tmp_path / "fig_channels.csv")
+    assert [r["radio_model"] for r in rows] == list(RADIO_MODELS)
+    assert {r["missions"] for r in rows} == {"2"}

@@ -222,17 +222,22 @@ def grid_points(
     return [values[i] for i in picks]
 
 
-def point_config(cfg: Config, knob: str, value: float) -> Config:
-    """``cfg`` with the sweep knob set: ``data_mbit``, ``users`` or ``obstacle_ratio``."""
+def point_config(cfg: Config, knob: str, value: float | str) -> Config:
+    """``cfg`` with the sweep knob set: ``data_mbit``, ``users``, ``obstacle_ratio`` or
+    ``radio_model`` (a ``radio.model`` name)."""
     from skytwin.evaluate import scenario_config
 
+    if knob == "radio_model":
+        return cfg.override({"radio.model": str(value)})
     if knob == "users":
         return scenario_config(cfg, users=int(value))
     if knob == "data_mbit":
         return scenario_config(cfg, data_mbit=float(value))
     if knob == "obstacle_ratio":
         return scenario_config(cfg, obstacle_ratio=float(value))
-    raise ValueError(f"sweep knob = {knob!r}; allowed: users, data_mbit, obstacle_ratio")
+    raise ValueError(
+        f"sweep knob = {knob!r}; allowed: users, data_mbit, obstacle_ratio, radio_model"
+    )
 
 
 def sweep_tasks(cfg: Config, knob: str, values: Sequence[float], budget: Budget) -> list:

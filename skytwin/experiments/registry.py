@@ -34,9 +34,10 @@ FIGURES: dict[str, str] = {
     "obstacles": "skytwin.experiments.figures.fig_sweeps",
     "fleet": "skytwin.experiments.figures.fig_fleet",  # beyond the paper
     "noisy_twin": "skytwin.experiments.figures.fig_noisy_twin",  # beyond the paper: noisy echoes
+    "channels": "skytwin.experiments.figures.fig_channels",  # beyond the paper: 3GPP channels
 }
 FLIES_MISSIONS = (
-    "state", "trajectory", "datasize", "users", "obstacles", "fleet", "noisy_twin",
+    "state", "trajectory", "datasize", "users", "obstacles", "fleet", "noisy_twin", "channels",
 )  # fmt: skip
 """Figures that fly policies (and so need the trained models)."""
 
