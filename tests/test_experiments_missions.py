@@ -160,3 +160,26 @@ def test_the_channels_figure_flies_each_model_on_the_same_cities(tmp_path, polic
     rows = read_csv(tmp_path / "fig_channels.csv")
     assert [r["radio_model"] for r in rows] == list(RADIO_MODELS)
     assert {r["missions"] for r in rows} == {"2"}
+
+
+def test_the_energy_figure_draws_time_against_energy_on_shared_cities(tmp_path, policies):
+    """Panel (a) averages the cities every method completed; panel (b) one row a point."""
+    methods = ("scripted-ego-glide-safe", "planner-free")
+    budget = _budget(policies, scenarios=2, methods=methods)
+    made = make_figure("energy", cfg=CFG, out=tmp_path, budget=budget)
+    assert made["png"].stat().st_size > 10_000
+    rows = read_csv(tmp_path / "fig_energy.csv")
+    assert [r["method"] for r in rows] == list(methods)
+    assert len({r["cities_all_completed"] for r in rows}) == 1
+    assert all(float(r["energy_kj_mean"]) > 0 for r in rows)
+    data = read_csv(tmp_path / "fig_energy_data.csv")
+    assert {(r["data_mbit"], r["method"]) for r in data} == {
+        (d, m) for d in ("10", "25", "50") for m in methods
+    }
+
+
+def test_the_pareto_front_keeps_the_non_dominated_points():
+    from skytwin.experiments.figures.fig_energy import pareto
+
+    points = [(3.0, 1.0), (1.0, 3.0), (2.0, 2.0), (3.0, 3.0), (2.5, 2.5), (1.0, 4.0)]
+    assert pareto(points) == [1, 2, 0]  # (3, 3), (2.5, 2.5) and (1, 4) are dominated

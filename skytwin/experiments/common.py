@@ -359,6 +359,8 @@ def summarize(knob: str, value: float, method: str, rows: list[dict], limit_s: f
         "averted_mean": agg.get("averted_mean"),
         "crashes_total": agg.get("crashes_total", 0),
         "path_length_m_mean": agg.get("path_length_m_mean"),
+        "energy_j_mean": agg.get("energy_j_mean"),
+        "energy_j_ci95": mean_ci(r["energy_j"] for r in ok if "energy_j" in r)[1],
         "fly_s_mean": mean_ci(r.get("fly_s") for r in rows)[0],
         "first_error": next(
             (f"scenario {r['scenario']}: {r['error']}" for r in rows if "error" in r), ""

@@ -35,9 +35,11 @@ FIGURES: dict[str, str] = {
     "fleet": "skytwin.experiments.figures.fig_fleet",  # beyond the paper
     "noisy_twin": "skytwin.experiments.figures.fig_noisy_twin",  # beyond the paper: noisy echoes
     "channels": "skytwin.experiments.figures.fig_channels",  # beyond the paper: 3GPP channels
+    "energy": "skytwin.experiments.figures.fig_energy",  # beyond the paper: joules
 }
 FLIES_MISSIONS = (
     "state", "trajectory", "datasize", "users", "obstacles", "fleet", "noisy_twin", "channels",
+    "energy",
 )  # fmt: skip
 """Figures that fly policies (and so need the trained models)."""
 
