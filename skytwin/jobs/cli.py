@@ -8,17 +8,25 @@ builds a scenario takes ``--config FILE.toml`` and repeatable ``--set section.fi
 This module holds the app, its ``--version`` and warning callback, ``version`` and the
 entry point; the commands live one group a module (``cli_info``: schedule, suites,
 methods; ``cli_train``; ``cli_missions``: evaluate, mission; ``cli_scenes``: view and the
-``scene`` sub-app; ``cli_figures``: figure, reproduce; ``cli_reports``: report, unbeaten,
-recheck, hard, study, diagnose) and are registered below, in the order ``skytwin --help``
-lists them. The options and checks they share are in
-:mod:`skytwin.jobs.options`.
+``scene`` sub-app; ``cli_radio``: the ``radio`` sub-app; ``cli_figures``: figure,
+reproduce; ``cli_reports``: report, unbeaten, recheck, hard, study, diagnose) and are
+registered below, in the order ``skytwin --help`` lists them. The options and checks
+they share are in :mod:`skytwin.jobs.options`.
 """
 
 from __future__ import annotations
 
 import typer
 
-from skytwin.jobs import cli_figures, cli_info, cli_missions, cli_reports, cli_scenes, cli_train
+from skytwin.jobs import (
+    cli_figures,
+    cli_info,
+    cli_missions,
+    cli_radio,
+    cli_reports,
+    cli_scenes,
+    cli_train,
+)
 
 HELP = "The skytwin command line: DT-assisted UAV trajectory design (run, train, evaluate, plot)."
 app = typer.Typer(
@@ -68,6 +76,7 @@ app.command()(cli_missions.evaluate)
 app.command()(cli_missions.mission)
 app.command()(cli_scenes.view)
 app.add_typer(cli_scenes.scene_app, name="scene")
+app.add_typer(cli_radio.radio_app, name="radio")
 app.command()(cli_info.suites)
 app.command("methods")(cli_info.methods_command)
 app.command()(cli_figures.figure)
