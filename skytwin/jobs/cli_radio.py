@@ -64,12 +64,12 @@ def radio_check(
         fail(str(err))
     links = result.pop("links")
     result = {"scene": name, **result}
-    _write(folder, result, links)
+    _write(folder, result, links, (city.box_min_m, city.box_max_m))
     typer.echo(_summary(result))
     typer.echo(json.dumps(result))
 
 
-def _write(folder, result: dict, links: dict) -> None:
+def _write(folder, result: dict, links: dict, boxes) -> None:
     """radio_check.json, radio_check_links.csv and radio_check.png in ``folder``."""
     import json
 
@@ -80,7 +80,7 @@ def _write(folder, result: dict, links: dict) -> None:
     keys = list(links)
     rows = [{k: links[k][i].item() for k in keys} for i in range(len(links["kind"]))]
     write_csv(rows, folder / "radio_check_links.csv")
-    plot_check(links, result, folder / "radio_check.png")
+    plot_check(links, result, folder / "radio_check.png", boxes)
 
 
 def _summary(r: dict) -> str:

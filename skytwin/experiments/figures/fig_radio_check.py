@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_check(links: dict, report: dict, path: Path) -> Path:
-    """Draw the two panels into ``path``."""
+def plot_check(links: dict, report: dict, path: Path, boxes=None) -> Path:
+    """Draw the two panels into ``path`` (``boxes``: the buildings' (lo, hi) corners)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -42,8 +42,8 @@ def plot_check(links: dict, report: dict, path: Path) -> Path:
     xy = {u: (links["x_m"][links["uav"] == u][0], links["y_m"][links["uav"] == u][0]) for u in uavs}
     pts = bx.scatter([xy[u][0] for u in uavs], [xy[u][1] for u in uavs], c=mean, cmap="coolwarm",
                      s=40, edgecolors="k")  # fmt: skip
-    for x0, y0, x1, y1 in links.get("boxes_xy", []):
-        bx.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.7"))
+    for lo, hi in zip(*(boxes if boxes is not None else ([], [])), strict=True):
+        bx.add_patch(plt.Rectangle(lo[:2], hi[0] - lo[0], hi[1] - lo[1], color="0.75", zorder=0))
     fig.colorbar(pts, ax=bx, label="mean gain difference, ray tracer - model [dB]")
     bx.set(xlabel="x [m]", ylabel="y [m]", aspect="equal",
            title="UAV positions, by their UAV-GU links' difference")  # fmt: skip
