@@ -16,11 +16,8 @@ heading, cancelling shield, vetoed band). With DT the shield and the state use t
 map (``twin``); without DT only the most recent sensing (``snapshot``). A learned
 method's shipped policy is ``<models>/<name>.pt`` (:func:`models_dir`).
 
-Our documented changes are axes: the egocentric state (:mod:`skytwin.env.ego_state`,
-``*-ego*``), the target-relative heading frames (:mod:`skytwin.env.frame`), the
-substituting shield (:mod:`skytwin.env.substitute`, ``*-safe`` and the map variants),
-the clamped band (``uav.boundary``) and training on mixed obstacle densities
-(``*-ego-mix``).
+Our changes are axes: the egocentric state (``*-ego*``), target-relative heading frames,
+the substituting shield (``*-safe``), the clamped band and mixed training densities.
 """
 
 from __future__ import annotations
@@ -372,6 +369,9 @@ METHODS: dict[str, Method] = {
         _learned("ddpg-ego-res", "ddpg", "snapshot",
                  "td3-ego-res with DDPG (residual actions on the safe glide)",
                  **_EGO_RES),
+        _learned("dt-td3-ego-res-energy", "td3", "twin", "dt-td3-ego-res paying for its "
+                 "energy (progress-energy; train on --suite endurance)",
+                 **_EGO_RES | {"reward": "progress-energy"}),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),

@@ -390,3 +390,27 @@ def test_built_up_statistics_of_a_hand_made_city(monkeypatch):
     assert got["alpha"] == pytest.approx(400 / 1e6)
     assert got["beta_per_km2"] == 2.0
     assert got["gamma_m"] == pytest.approx(((9 + 16) / 4) ** 0.5)
+
+
+def test_the_energy_reward_charges_each_kilojoule_of_the_slot():
+    """progress-energy = progress-time - 0.2 per kJ (issue 37): a hovering slot of 0.2 kJ
+    pays 0.04 more; the other rewards ignore the energy."""
+    from skytwin.env.progress_reward import ENERGY_COST_PER_KJ, WEIGHTS
+
+    hover = _outcome(energy_j=202.2, target_dist_before_m=math.nan)
+    timed = progress_reward(hover, 0.0, 50e6, 48.0, WEIGHTS["progress-time"])
+    frugal = progress_reward(hover, 0.0, 50e6, 48.0, WEIGHTS["progress-energy"])
+    assert math.isclose(timed - frugal, ENERGY_COST_PER_KJ * 0.2022)
+    assert math.isclose(timed, -0.2)
+    assert progress_reward(hover, 0.0, 50e6, 48.0) == -TIME_COST
+
+
+def test_the_energy_method_flies_its_reward_and_the_batched_env_refuses_it():
+    from skytwin.env.vector import LawnVectorEnv
+
+    env = make_env(get_method("dt-td3-ego-res-energy"), suite_config("endurance"))
+    env.reset(seed=0)
+    _, reward, *_ = env.step(np.zeros(3, dtype=np.float32))
+    assert math.isfinite(reward)
+    with pytest.raises(ValueError, match="reward = 'progress-energy' is not batched"):
+        LawnVectorEnv(2, reward="progress-energy")

@@ -16,6 +16,7 @@ approach        ``APPROACH_WEIGHT`` * (d^{t-1} - d^t) / (v_max * delta_s): the 3
 time            ``-TIME_COST`` every slot
 blocked         ``-BLOCKED_COST`` for a move the shield cancelled
 crash           ``-CRASH_COST`` for a crash into a true building
+energy          ``-energy_cost_per_kj`` * the slot's energy [kJ] (0 but in ``progress-energy``)
 ==============  ==========================================================================
 
 A mission's return is then about K + approach - TIME_COST * slots - penalties: a
@@ -32,7 +33,12 @@ was worth only 0.05 (TIME_COST) against the crash cost of 5 of a move into the u
 at 0.2 a slot the slots a faster policy saves are a visible part of the return, and the
 crash cost is raised so that ending a mission early (``uav.on_crash = end`` stops the
 time cost too) never pays: 30 exceeds 0.2 x the slots left to any mission that is
-still within its time (docs/results.md, issue 21).
+still within its time (docs/results.md, issue 21). ``progress-energy`` is
+``progress-time`` with ``ENERGY_COST_PER_KJ`` charged per kJ of the slot's energy
+(``skytwin.energy``, issue 37): a hovering slot (168.5 W x 1.2 s = 0.20 kJ) costs 0.04
+more, a full-speed one (707 W: 0.85 kJ) 0.17, a slot at the range speed (18 m/s, about
+160 W: 0.19 kJ) 0.04; beside the 0.2 a slot of time, flying flat out to save a slot
+still pays, but not where a slower leg serves as soon.
 """
 
 from __future__ import annotations
@@ -50,6 +56,8 @@ TIME_COST = 0.05
 APPROACH_WEIGHT = 0.1
 BLOCKED_COST = 0.5
 CRASH_COST = 5.0
+ENERGY_COST_PER_KJ = 0.2
+"""``progress-energy``'s charge per kJ of a slot's energy (module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -60,9 +68,16 @@ class Weights:
     approach_weight: float = APPROACH_WEIGHT
     blocked_cost: float = BLOCKED_COST
     crash_cost: float = CRASH_COST
+    energy_cost_per_kj: float = 0.0
 
 
-WEIGHTS = {"progress": Weights(), "progress-time": Weights(time_cost=0.2, crash_cost=30.0)}
+WEIGHTS = {
+    "progress": Weights(),
+    "progress-time": Weights(time_cost=0.2, crash_cost=30.0),
+    "progress-energy": Weights(
+        time_cost=0.2, crash_cost=30.0, energy_cost_per_kj=ENERGY_COST_PER_KJ
+    ),
+}
 """The progress rewards of the reward axis, by name."""
 
 APPROACH_FOR_R5 = "paper-approach"
@@ -87,6 +102,8 @@ def progress_reward(
     """
     approach = approach_term(outcome, step_m, weights.approach_weight)
     reward = useful_bit / need_bit + approach - weights.time_cost
+    if weights.energy_cost_per_kj:
+        reward -= weights.energy_cost_per_kj * float(outcome.energy_j) / 1e3
     if outcome.crash:
         reward -= weights.crash_cost
     elif outcome.averted:

@@ -71,8 +71,8 @@ EGO_PARTS = {
 STATES = ("maps", *EGO_PARTS)
 """The states the batched env draws."""
 
-REWARDS = ("paper", *WEIGHTS, APPROACH_FOR_R5)
-"""The rewards the batched env pays."""
+REWARDS = ("paper", *(n for n, w in WEIGHTS.items() if not w.energy_cost_per_kj), APPROACH_FOR_R5)
+"""The rewards the batched env pays (not yet those that charge the slot's energy)."""
 
 NOT_BATCHED = {"state": ("maps-veto",), "residual": "residual actions (ResidualRule)"}
 """What the single env's wrappers offer that is not batched yet (refused by name)."""
