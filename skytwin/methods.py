@@ -241,7 +241,7 @@ TAGS = {
     "yardstick": "a fixed action in a learned method's env, what learning must beat",
     "planner": "a classical planner",
     "superseded": "a learned recipe that a later one replaced (results/REPORT.md)",
-    "energy": "minimises energy, not time (not flown in the paper's time figures)",
+    "energy": "minimises energy, not time (not in the time figures; may await training)",
 }
 """Tag -> what it says (:attr:`Method.tags`, ``skytwin methods --tag``)."""
 
@@ -371,7 +371,7 @@ METHODS: dict[str, Method] = {
                  **_EGO_RES),
         _learned("dt-td3-ego-res-energy", "td3", "twin", "dt-td3-ego-res paying for its "
                  "energy (progress-energy; train on --suite endurance)",
-                 **_EGO_RES | {"reward": "progress-energy"}),
+                 **_EGO_RES | {"reward": "progress-energy", "tags": ("energy",)}),
         Method("scripted", "scripted", "twin",
                "fixed action (1, -1, 0), paper's frame, shield and band (no learning)",
                action=FULL_AHEAD),

@@ -31,5 +31,6 @@ def test_there_is_a_committed_result_per_method_with_a_shipped_policy():
     from skytwin.methods import LEARNED, METHODS
 
     shipped = {m for m in LEARNED if METHODS[m].default_policy_path.exists()}
-    assert {m for m in LEARNED if not METHODS[m].one_change} <= shipped  # only variants wait
+    waiting = {m for m in LEARNED if METHODS[m].one_change or "energy" in METHODS[m].tags}
+    assert set(LEARNED) - waiting <= shipped  # only variants and the energy learners wait
     assert {p.stem for p in RESULTS} >= shipped

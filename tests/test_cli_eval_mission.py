@@ -29,7 +29,8 @@ def test_shipped_policies_exist():
     from skytwin.methods import LEARNED, METHODS
 
     for name in LEARNED:
-        if METHODS[name].one_change and not (MODELS_DIR / f"{name}.pt").exists():
+        waits = METHODS[name].one_change or "energy" in METHODS[name].tags
+        if waits and not (MODELS_DIR / f"{name}.pt").exists():
             continue
         assert (MODELS_DIR / f"{name}.pt").stat().st_size < 5 * 2**20, name
         record = json.loads((MODELS_DIR / f"{name}.json").read_text())
