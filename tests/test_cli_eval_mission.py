@@ -266,3 +266,15 @@ def test_ctrl_c_during_runs_keeps_the_runs_flown(tmp_path, monkeypatch):
         f"evaluate dt-td3-ego-mix: interrupted after 3 of {2 * len(shipped)} missions; the 3 "
         "flown are kept in"
     )
+
+
+def test_a_share_short_of_all_never_reads_100_percent():
+    from skytwin.jobs.cli_missions import share_text
+
+    assert [share_text(x) for x in (0.995, 1.0, 0.0, 0.004, 0.5)] == [
+        "99.5%",
+        "100%",
+        "0%",
+        "0.4%",
+        "50%",
+    ]

@@ -152,13 +152,25 @@ def evaluate(
             fail(str(err))
 
 
+def share_text(x: float) -> str:
+    """``x`` as a percentage that never rounds a share short of all to 100 %.
+
+    Nor a share above none to 0 %: 0.995 reads 99.5%, not 100%.
+    """
+    text = f"{x:.0%}"
+    if (text == "100%" and x < 1) or (text == "0%" and x > 0):
+        return f"{x:.1%}"
+    return text
+
+
 def _print_eval(result: dict) -> None:
     agg = result["aggregate"]
     time_s = agg.get("mission_time_s_mean")  # over runs: absent when a run completed none
     time_text = f"{time_s:.1f} s" if time_s is not None else "-"
     typer.echo(
-        f"{result['method']}: {agg['missions']} missions, completion {agg['completion_rate']:.0%}, "
-        f"crash-free {agg['crash_free_rate']:.0%}, mission time {time_text}, "
+        f"{result['method']}: {agg['missions']} missions, completion "
+        f"{share_text(agg['completion_rate'])}, crash-free {share_text(agg['crash_free_rate'])}, "
+        f"mission time {time_text}, "
         f"served {agg['served_mean']:.2f}, averted {agg['averted_mean']:.2f}, "
         f"crashes {agg['crashes_total']}, path {agg['path_length_m_mean']:.0f} m"
         + (
