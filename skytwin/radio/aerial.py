@@ -102,29 +102,35 @@ def path_loss_db(
     ranges = PATH_LOSS_HEIGHTS_M[model]
     h_los = np.clip(np.asarray(height_m, float), *ranges["los"])
     h_nlos = np.clip(np.asarray(height_m, float), *ranges["nlos"])
+    pl_los = _los_db(model, d, h_los, fc)
+    pl_nlos = _nlos_fit_db(model, d, h_nlos, fc)
+    if model != "3gpp-uma-av":  # UMi and RMa: NLoS never below LoS (Table B-2)
+        pl_nlos = np.maximum(_los_db(model, d, h_nlos, fc), pl_nlos)
+    return np.where(los, pl_los, pl_nlos)
+
+
+def _los_db(model: str, d: np.ndarray, h: np.ndarray, fc: float) -> np.ndarray:
+    """Table B-2's LoS path loss [dB] at distance ``d`` [m], height ``h`` [m], ``fc`` [GHz]."""
+    lg = np.log10(d)
+    if model == "3gpp-uma-av":
+        return np.broadcast_to(28.0 + 22.0 * lg + 20.0 * math.log10(fc), np.broadcast(lg, h).shape)
+    if model == "3gpp-umi-av":
+        fit = 30.9 + (22.25 - 0.5 * np.log10(h)) * lg + 20.0 * math.log10(fc)
+        return np.maximum(free_space_db(d, fc), fit)
+    return np.maximum(23.9 - 1.8 * np.log10(h), 20.0) * lg + 20.0 * math.log10(
+        40.0 * math.pi * fc / 3.0
+    )
+
+
+def _nlos_fit_db(model: str, d: np.ndarray, h: np.ndarray, fc: float) -> np.ndarray:
+    """Table B-2's NLoS fit [dB] (before UMi's and RMa's max with the LoS loss)."""
     lg = np.log10(d)
     one_metre = 20.0 * math.log10(40.0 * math.pi * fc / 3.0)
     if model == "3gpp-uma-av":
-        shape = np.broadcast(lg, h_los).shape
-        pl_los = np.broadcast_to(28.0 + 22.0 * lg + 20.0 * math.log10(fc), shape)
-        pl_nlos = -17.5 + (46.0 - 7.0 * np.log10(h_nlos)) * lg + one_metre
-    elif model == "3gpp-umi-av":
-        umi = 30.9 + (22.25 - 0.5 * np.log10(h_los)) * lg + 20.0 * math.log10(fc)
-        pl_los = np.maximum(free_space_db(d, fc), umi)
-        los_at_nlos_h = np.maximum(
-            free_space_db(d, fc),
-            30.9 + (22.25 - 0.5 * np.log10(h_nlos)) * lg + 20.0 * math.log10(fc),
-        )
-        pl_nlos = np.maximum(
-            los_at_nlos_h, 32.4 + (43.2 - 7.6 * np.log10(h_nlos)) * lg + 20.0 * math.log10(fc)
-        )
-    else:
-        pl_los = np.maximum(23.9 - 1.8 * np.log10(h_los), 20.0) * lg + one_metre
-        los_at_nlos_h = np.maximum(23.9 - 1.8 * np.log10(h_nlos), 20.0) * lg + one_metre
-        pl_nlos = np.maximum(
-            los_at_nlos_h, -12.0 + (35.0 - 5.3 * np.log10(h_nlos)) * lg + one_metre
-        )
-    return np.where(los, pl_los, pl_nlos)
+        return -17.5 + (46.0 - 7.0 * np.log10(h)) * lg + one_metre
+    if model == "3gpp-umi-av":
+        return 32.4 + (43.2 - 7.6 * np.log10(h)) * lg + 20.0 * math.log10(fc)
+    return -12.0 + (35.0 - 5.3 * np.log10(h)) * lg + one_metre
 
 
 def _high(d2: np.ndarray, p1: np.ndarray, d1: np.ndarray) -> np.ndarray:
