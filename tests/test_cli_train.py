@@ -150,22 +150,22 @@ def test_an_interrupted_run_checkpoints_and_says_how_to_go_on(tmp_path, monkeypa
     config = tmp_path / "short.toml"
     config.write_text(SHORT)
     calls = {"n": 0}
-    episode = training._Run.episode
+    advance = training._MethodRun.advance
 
     def stop_in_third(self):
         calls["n"] += 1
         if calls["n"] == 3:
             self.learner.step += 7  # a part of an episode flown since the last checkpoint
             raise KeyboardInterrupt
-        return episode(self)
+        return advance(self)
 
-    monkeypatch.setattr(training._Run, "episode", stop_in_third)
+    monkeypatch.setattr(training._MethodRun, "advance", stop_in_third)
     result = _train(tmp_path / "run", config, 200, "--checkpoint-every", "100")
     assert result.exit_code == 130
     run = tmp_path / "run"
     assert f"checkpoint {run / 'checkpoint.pt'} (step 47)" in result.stderr
     assert f"--out {run} --steps 200 --resume" in result.stderr  # as printed, it goes on
-    monkeypatch.setattr(training._Run, "episode", episode)
+    monkeypatch.setattr(training._MethodRun, "advance", advance)
     resumed = _train(run, config, 80, "--resume")
     assert resumed.exit_code == 0, resumed.output
     assert json.loads((run / "policy.json").read_text())["steps"] == 80
@@ -221,12 +221,12 @@ def test_a_run_stopped_by_its_time_cap_says_so_and_how_to_go_on(
 ):
     from types import SimpleNamespace
 
-    from skytwin.learning import method_run as training
+    from skytwin.learning import driver
 
     config = tmp_path / "short.toml"
     config.write_text(SHORT)
     clock = iter(range(0, 10**6, 30))  # every look at the clock: 30 s later
-    monkeypatch.setattr(training, "time", SimpleNamespace(monotonic=lambda: next(clock)))
+    monkeypatch.setattr(driver, "time", SimpleNamespace(monotonic=lambda: next(clock)))
     run = tmp_path / "run"
     capped = _train(run, config, 60, "--max-minutes", "1", "--eval-every", str(eval_every))
     assert capped.exit_code == 0, capped.output
@@ -249,15 +249,15 @@ def test_a_run_stopped_by_its_time_cap_says_so_and_how_to_go_on(
 def _progress(step, learning_starts=30, refill_until=0):
     from types import SimpleNamespace
 
-    from skytwin.learning.method_run import _Progress
+    from skytwin.learning.driver import Progress
 
     learner = SimpleNamespace(step=step, refill_until=refill_until)
     run = SimpleNamespace(
         learner=learner,
-        td3=SimpleNamespace(learning_starts=learning_starts),
-        spec=SimpleNamespace(steps=1000),
+        agent=SimpleNamespace(cfg=SimpleNamespace(learning_starts=learning_starts)),
+        schedule=SimpleNamespace(steps=1000, progress=True),
     )
-    return _Progress(run), learner
+    return Progress(run), learner
 
 
 def test_the_training_bar_times_only_updating_steps_and_shows_return_and_validation():
@@ -273,7 +273,7 @@ def test_the_training_bar_times_only_updating_steps_and_shows_return_and_validat
     assert bar is not warm_up and warm_up.disable  # closed
     assert bar.desc.startswith("training") and bar.initial == bar.n == 40
     assert bar.format_dict["elapsed"] < 5  # its rate counts no warm-up second
-    progress.validated({"completion_rate": 0.3, "return_mean": 12.0})
+    progress.validated("30% completed")
     learner.step = 60
     progress.episode(20, 9.5)
     assert progress.bar is bar and bar.postfix == "return 9.5, validation 30% completed"

@@ -95,9 +95,14 @@ def test_an_interrupted_run_resumed_equals_one_run_straight_through(tmp_path):
     )
     # one update per step after step learning_starts = 100: steps 101..300
     assert a.steps == 300 and a.episodes == 6 and a.updates == 200 and len(a.evaluations) == 2
-    text = (tmp_path / "a" / "train.csv").read_text()
-    assert text == (tmp_path / "b" / "train.csv").read_text()
+    assert _rows_but_wall_time(tmp_path / "a") == _rows_but_wall_time(tmp_path / "b")
     assert any((tmp_path / "b" / "tb").iterdir())
+
+
+def _rows_but_wall_time(run):
+    """train.csv's rows without the wall time (the one column a resume cannot repeat)."""
+    with (run / "train.csv").open() as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
 
 
 def test_missing_corrupt_or_unfitting_checkpoints_are_clear_errors(tmp_path):
@@ -152,6 +157,10 @@ def test_episode_csv_holds_every_numeric_info_entry_flattened(tmp_path):
         "reward_terms.r2",
         "served",
         "completed",
+        "wall_s",
+        "critic_loss",
+        "q_mean",
+        "actor_loss",
     }
     assert float(rows[0]["reward_terms.r1"]) == -1.0 and float(rows[0]["completed"]) == 1.0
     assert flatten_numeric({"a": {"b": np.float32(2.0), "c": "x"}, "d": np.array(3)}) == {

@@ -3,10 +3,10 @@
 What: act (uniform random for the first ``learning_starts`` steps, then the actor plus
 Gaussian exploration noise), store the agent's input, learn (``utd`` updates per env
 step, kept exact as a fraction), cut at the run's step budget; on one env or on a
-Gymnasium vector env (N missions stepped together). Why here: both drivers,
+Gymnasium vector env (N missions stepped together). Why here: the one training driver
+(``skytwin.learning.driver``) flies it for both kinds of run,
 :func:`skytwin.learning.loop.train` (any env: the Pendulum benchmark, the tests) and
-:func:`skytwin.learning.method_run.train_method` (a method of the registry), fly this one
-loop, so a transition is stored and an update taken the same way in both.
+:func:`skytwin.learning.method_run.train_method` (a method of the registry).
 
 Actions: the agent acts in [-1, 1]^A, mapped linearly onto the env's Box bounds
 (:func:`to_env_action`).

@@ -1,5 +1,9 @@
 """Train one learned method of the registry and ship its policy (``skytwin train``).
 
+A method's run is a :class:`skytwin.learning.driver.TrainingRun` (the one training
+driver: schedule, time cap, checkpoint format, logs); this module says what it trains
+on, how it validates and what it records.
+
 Each episode runs on a freshly generated city and GUs (the DT's virtual environments):
 the env's ``reset()`` draws them from its own ``np_random`` stream, seeded once by the
 training seed, never through ``scene_from_seed``; so the held-out evaluation cities
@@ -9,10 +13,9 @@ never trained on. Periodic validation flies ``VALIDATION_EPISODES`` cities of
 policy with the best validation score (completion rate, then mean return) is kept as
 ``policy.pt``; ``policy_last.pt`` holds the latest one.
 
-The run folder has the layout of ``skytwin.agents.logbook`` (``train.csv`` with the
-last update's losses and the wall time added, ``eval.csv`` one row per validation,
-``tb/``, ``checkpoint.pt``: networks, targets, optimisers, rng states, counters, the
-env's rng and, when it is small, the replay buffer; ``policy.pt``), plus
+The run folder has the layout of ``skytwin.agents.logbook`` (``train.csv``,
+``eval.csv`` one row per validation, ``tb/``, ``checkpoint.pt`` in the driver's format,
+with the replay buffer when it is small; ``policy.pt``), plus
 ``policy_last.pt`` and ``policy.json`` (config, seed, steps, episodes, wall time).
 ``resume`` continues from ``checkpoint.pt``; without a stored buffer the buffer
 refills for ``REFILL_STEPS`` steps with the current policy before updates go on.
@@ -49,26 +52,16 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from skytwin.agents.checkpoint import save_checkpoint, save_policy
-from skytwin.agents.logbook import (
-    CHECKPOINT,
-    EVAL_CSV,
-    POLICY,
-    TRAIN_CSV,
-    RunLock,
-    RunLockedError,
-    RunLog,
-    episode_row,
-)
+from skytwin.agents.checkpoint import save_policy
+from skytwin.agents.logbook import CHECKPOINT, POLICY, RunLock, RunLockedError
 from skytwin.config import Config, to_dict
-from skytwin.learning.learner import Learner, TrainingDivergedError, TrainingError
+from skytwin.learning.driver import Schedule, TrainingRun, drive
+from skytwin.learning.learner import Learner, TrainingError
 from skytwin.learning.resume import (
     check_envs,
     check_resume,
@@ -92,15 +85,8 @@ class TrainingInterruptedError(TrainingError):
     """The run was stopped (Ctrl-C); the message says where its checkpoint is."""
 
 
-@dataclass
-class _Counters:
-    episode: int = 0
-    wall_s: float = 0.0
-    best_score: tuple = (-math.inf, -math.inf)
-
-
-class _Run:
-    """The live state of one training run."""
+class _MethodRun(TrainingRun):
+    """A run of one learned method: validation cities, the best policy, the record."""
 
     def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
         from skytwin.agents.policies import teacher_policy
@@ -108,13 +94,13 @@ class _Run:
         from skytwin.env.factory import make_env, make_vec_env
 
         set_torch_threads(spec.threads)
-        self.method, self.spec, self.out, self.cfg = method, spec, out, cfg
+        self.method, self.spec, self.cfg = method, spec, cfg
         vector = spec.envs > 1
-        self.env = make_vec_env(method, cfg, spec.envs) if vector else make_env(method, cfg)
+        env = make_vec_env(method, cfg, spec.envs) if vector else make_env(method, cfg)
         self.eval_env = make_env(method, cfg)
         self.td3 = td3_config(method, spec, cfg)
         space, act = self.eval_env.observation_space, self.eval_env.action_space  # one env's
-        self.agent = TD3Agent(
+        agent = TD3Agent(
             space,
             act,
             self.td3,
@@ -122,42 +108,69 @@ class _Run:
             seed=spec.seed,
             compile_networks=spec.compile_networks,
         )
-        rng = np.random.default_rng(spec.seed)
-        teacher = teacher_policy(method)
-        self.learner = Learner(
-            self.env, self.agent, rng, train_freq=spec.train_freq, teacher=teacher, utd=spec.rate
+        learner = Learner(
+            env,
+            agent,
+            np.random.default_rng(spec.seed),
+            train_freq=spec.train_freq,
+            teacher=teacher_policy(method),
+            utd=spec.rate,
         )
+        schedule = Schedule(
+            steps=spec.steps,
+            checkpoint_every=spec.checkpoint_every,
+            eval_every_episodes=spec.eval_every,
+            max_minutes=spec.max_minutes,
+        )
+        super().__init__(env, agent, learner, schedule, out, run_identity(method, spec, cfg))
         if not vector:
-            self.env.reset(seed=spec.seed)  # seeds the env's scene stream once
-        self.counters = _Counters()
-        self.checkpointed_step = 0
+            env.reset(seed=spec.seed)  # seeds the env's scene stream once
         self.resumed_changes: list[str] = []
 
-    # -- checkpoints -------------------------------------------------------------------
-    def state(self) -> dict[str, Any]:
-        """The whole run state for ``checkpoint.pt``."""
-        small = self.learner.buffer.nbytes <= MAX_STORED_BUFFER_BYTES
-        return {
-            "identity": run_identity(self.method, self.spec, self.cfg),
-            "envs": self.spec.envs,
-            **self.learner.state(with_buffer=small),
-            "counters": {"step": self.learner.step, **dataclasses.asdict(self.counters)},
-        }
+    # -- the hooks of TrainingRun --------------------------------------------------------
+    def first_seed(self) -> int | None:
+        return self.spec.seed if self.vector else None  # one env: seeded in __init__
 
-    def restore(self, state: dict[str, Any]) -> None:
-        """Continue from a :meth:`state`; without a stored buffer, refill it first."""
-        c = state["counters"]
-        had_buffer = self.learner.restore(state, c["step"])
-        self.counters = _Counters(c["episode"], c["wall_s"], tuple(c["best_score"]))
-        self.checkpointed_step = self.learner.step
+    def episode_options(self) -> dict[str, Any] | None:
+        return training_scene(self.method, self.env.unwrapped)
+
+    def vector_options(self) -> dict[str, Any] | None:
+        ratio = self.method.train_obstacle_ratio
+        return None if ratio is None else {"obstacle_ratio_range": ratio}
+
+    def stores_buffer(self) -> bool:
+        return self.learner.buffer.nbytes <= MAX_STORED_BUFFER_BYTES
+
+    def restore(self, state: dict[str, Any]) -> bool:
+        """Continue from a checkpoint; without a stored buffer, refill it first."""
+        had_buffer = super().restore(state)
         if not had_buffer:
             self.learner.refill_until = self.learner.step + REFILL_STEPS
+        return had_buffer
 
-    def checkpoint(self) -> None:
-        """Write ``checkpoint.pt`` and ``policy_last.pt`` atomically."""
-        save_checkpoint(self.out / CHECKPOINT, self.state())
+    def on_checkpoint(self) -> None:
         save_policy(self.agent, self.out / "policy_last.pt", self.meta())
-        self.checkpointed_step = self.learner.step
+
+    def on_best(self) -> None:
+        save_policy(self.agent, self.out / POLICY, self.meta())
+
+    def validation_text(self, row: dict[str, Any]) -> str:
+        return f"{row['completion_rate']:.0%} completed"
+
+    def validate(self) -> tuple[dict[str, Any], tuple]:
+        """Deterministic flights on the validation cities; scored (completion, return)."""
+        from skytwin.agents.policies import AgentPolicy
+        from skytwin.evaluate import aggregate
+        from skytwin.rollout import fly
+        from skytwin.world.city import scene_from_seed
+
+        policy = AgentPolicy(self.agent.stem, self.agent.actor, self.agent.obs_space.shape, {})
+        rows = []
+        for j in range(VALIDATION_EPISODES):
+            seed = split_base("validation", self.cfg.mission.seed_block) + j
+            rows.append(fly(self.eval_env, policy, scene_from_seed(self.cfg, seed), seed=seed))
+        agg = aggregate(rows)
+        return agg, (agg["completion_rate"], agg["return_mean"])
 
     def meta(self) -> dict[str, Any]:
         """The JSON record of how the policy was trained."""
@@ -179,68 +192,9 @@ class _Run:
             "torch_threads": self.spec.threads,
         } | ({"resumed_with_changes": self.resumed_changes} if self.resumed_changes else {})
 
-    # -- training --------------------------------------------------------------------
-    def begin(self, resumed: bool) -> None:
-        """Start the N missions of a vector run (seeded on a fresh run; none for one env)."""
-        if self.spec.envs == 1:
-            return
-        ratio = self.method.train_obstacle_ratio
-        options = None if ratio is None else {"obstacle_ratio_range": ratio}
-        self.learner.start(seed=None if resumed else self.spec.seed, options=options)
-
-    def advance(self) -> list[tuple[dict[str, Any], dict[str, float]]]:
-        """The episodes that end next: one episode of one env, or one vector step's."""
-        if self.spec.envs == 1:
-            return [self.episode()]
-        from skytwin.agents.td3 import NonFiniteLossError
-
-        try:
-            episodes = self.learner.vector_step()
-        except NonFiniteLossError as err:
-            raise TrainingDivergedError(f"{err}; the last good checkpoint is kept") from err
-        return [self._row(ep) for ep in episodes]
-
-    def _row(self, ep: Any) -> tuple[dict[str, Any], dict[str, float]]:
-        """An ended episode's CSV row (counted) and its last losses."""
-        self.counters.episode += 1
-        info = {k: v for k, v in ep.info.items() if k != "episode_metrics"}  # also top-level
-        row = episode_row(
-            self.counters.episode, self.learner.step, ep.ret, ep.length, self.agent.n_updates, info
-        )
-        return row, ep.losses
-
-    def episode(self) -> tuple[dict[str, Any], dict[str, float]]:
-        """One training episode on a fresh city; its CSV row and its last losses.
-
-        The episode is :meth:`skytwin.learning.learner.Learner.episode`, cut at the run's steps.
-        """
-        from skytwin.agents.td3 import NonFiniteLossError
-
-        options = training_scene(self.method, self.env.unwrapped)
-        try:
-            ep = self.learner.episode(options=options, stop_at=self.spec.steps)
-        except NonFiniteLossError as err:
-            raise TrainingDivergedError(f"{err}; the last good checkpoint is kept") from err
-        return self._row(ep)
-
-    def validate(self) -> dict[str, float]:
-        """Deterministic flights on the validation cities; keeps the best policy."""
-        from skytwin.agents.policies import AgentPolicy
-        from skytwin.evaluate import aggregate
-        from skytwin.rollout import fly
-        from skytwin.world.city import scene_from_seed
-
-        policy = AgentPolicy(self.agent.stem, self.agent.actor, self.agent.obs_space.shape, {})
-        rows = []
-        for j in range(VALIDATION_EPISODES):
-            seed = split_base("validation", self.cfg.mission.seed_block) + j
-            rows.append(fly(self.eval_env, policy, scene_from_seed(self.cfg, seed), seed=seed))
-        agg = aggregate(rows)
-        score = (agg["completion_rate"], agg["return_mean"])
-        if score >= self.counters.best_score:
-            self.counters.best_score = score
-            save_policy(self.agent, self.out / POLICY, self.meta())
-        return agg
+    def close(self) -> None:
+        self.env.close()
+        self.eval_env.close()
 
 
 def training_scene(method: Method, env: Any) -> dict[str, Any] | None:
@@ -263,20 +217,6 @@ def _best_validation(score: tuple) -> dict[str, float] | None:
     if not all(math.isfinite(v) for v in score):
         return None
     return {"completion_rate": score[0], "return_mean": score[1]}
-
-
-LOSS_COLUMNS = ("critic_loss", "q_mean", "actor_loss")
-
-
-def _loss_columns(losses: dict[str, float]) -> dict[str, Any]:
-    """The last update's losses, blank before learning starts (fixed CSV columns)."""
-    return {key: losses.get(key, "") for key in LOSS_COLUMNS}
-
-
-def _out_of_time(run: _Run, started: float, base_s: float) -> bool:
-    run.counters.wall_s = base_s + time.monotonic() - started
-    limit = run.spec.max_minutes
-    return limit is not None and run.counters.wall_s >= 60.0 * limit
 
 
 def train_method(
@@ -332,19 +272,22 @@ def train_method(
 
 
 def _train_locked(method, spec, out: Path, cfg: Config, state, changes) -> dict[str, Any]:
-    run = _Run(method, spec, out, cfg)
+    from skytwin.agents.checkpoint import CheckpointError
+
+    run = _MethodRun(method, spec, out, cfg)
     if state is not None:
-        run.restore(state)
+        try:
+            run.restore(state)
+        except CheckpointError as err:
+            run.close()
+            raise TrainingError(f"cannot resume: {err}") from None
         run.resumed_changes = changes
-    run.begin(resumed=state is not None)
-    logs = RunLog(out, *(run.counters.episode if state is not None else None,) * 2)
     try:
-        _loop(run, logs)
+        drive(run)
     except KeyboardInterrupt:
-        logs.close()
         raise TrainingInterruptedError(_interrupted(run, out)) from None
-    logs.close()
-    run.checkpoint()
+    finally:
+        run.close()
     if not (out / POLICY).exists():
         save_policy(run.agent, out / POLICY, run.meta())
     stopped_by = "steps" if run.learner.step >= spec.steps else "max_minutes"
@@ -384,7 +327,7 @@ def _resume_command(method: str, out: str | Path, steps: int) -> str:
     return f"skytwin train --method {method} --out {out} --steps {steps} --resume"
 
 
-def _interrupted(run: _Run, out: Path) -> str:
+def _interrupted(run: _MethodRun, out: Path) -> str:
     """Checkpoint an interrupted run if it moved since the last one; say how to go on."""
     if run.learner.step > run.checkpointed_step:
         run.checkpoint()
@@ -393,81 +336,3 @@ def _interrupted(run: _Run, out: Path) -> str:
         f"(step {run.checkpointed_step}); go on with: "
         f"{_resume_command(run.method.name, out, run.spec.steps)}"
     )
-
-
-def _loop(run: _Run, logs: RunLog) -> None:
-    started, base_s = time.monotonic(), run.counters.wall_s
-    progress = _Progress(run)
-    try:
-        while run.learner.step < run.spec.steps and not _out_of_time(run, started, base_s):
-            before = run.learner.step
-            for row, losses in run.advance():
-                _out_of_time(run, started, base_s)
-                row["wall_s"] = round(run.counters.wall_s, 1)
-                logs.write(TRAIN_CSV, row | _loss_columns(losses), row["episode"])
-                progress.episode(run.learner.step - before, row["return"])
-                before = run.learner.step
-                _after_episode(run, logs, progress, row["episode"])
-            progress.moved(run.learner.step - before)
-    finally:
-        progress.close()
-        _out_of_time(run, started, base_s)  # the wall time up to an interruption too
-
-
-def _after_episode(run: _Run, logs: RunLog, progress: _Progress, episode: int) -> None:
-    """Validation and the checkpoint due after episode ``episode``."""
-    if episode % run.spec.eval_every == 0:
-        agg = run.validate()
-        logs.write(EVAL_CSV, {"episode": episode} | agg, episode)
-        progress.validated(agg)
-    if episode % run.spec.checkpoint_every == 0:
-        run.checkpoint()
-
-
-class _Progress:
-    """The training bar: steps, the latest episode return, the last validation.
-
-    Before the updates begin (random actions, or a resumed run refilling its buffer) the
-    steps run many times faster than after: that warm-up has its own bar, closed when the
-    updates begin, so the training bar's rate and ETA are those of updating steps. Text is
-    formatted once per episode, never per step.
-    """
-
-    def __init__(self, run: _Run) -> None:
-        self.run, self.validation = run, "none yet"
-        self.warming = not self._updating()
-        self.bar = self._bar()
-
-    def _updating(self) -> bool:
-        learner = self.run.learner
-        return learner.step >= max(self.run.td3.learning_starts, learner.refill_until)
-
-    def _bar(self) -> Any:
-        from tqdm import tqdm
-
-        desc = "warm-up (no updates)" if self.warming else "training"
-        run = self.run
-        return tqdm(total=run.spec.steps, initial=run.learner.step, mininterval=30,
-                    unit="step", desc=desc, leave=not self.warming)  # fmt: skip
-
-    def moved(self, steps: int) -> None:
-        """``steps`` more env steps (the bar restarts when the updates begin)."""
-        if not steps:
-            return
-        self.bar.update(steps)
-        if self.warming and self._updating():
-            self.bar.close()
-            self.warming = False
-            self.bar = self._bar()
-
-    def episode(self, steps: int, ret: float) -> None:
-        """An episode of ``steps`` steps ended with return ``ret``."""
-        self.moved(steps)
-        self.bar.set_postfix_str(f"return {ret:.1f}, validation {self.validation}", refresh=False)
-
-    def validated(self, agg: dict[str, float]) -> None:
-        """A validation ended with aggregate ``agg``."""
-        self.validation = f"{agg['completion_rate']:.0%} completed"
-
-    def close(self) -> None:
-        self.bar.close()
