@@ -18,6 +18,31 @@ def test_only_the_paper_s_four_are_faithful():
     assert {n for n, m in METHODS.items() if m.faithful} == {"dt-td3", "td3", "dt-ddpg", "ddpg"}
 
 
+def test_select_is_every_method_that_matches_in_registry_order_and_refuses_unknowns():
+    import pytest
+
+    from skytwin.methods import MethodError, select, tagged
+
+    names = list(METHODS)
+    for query, test in (
+        ({"kind": "planner", "without": ("reference",)},
+         lambda m: m.kind == "planner" and not m.name.startswith("planner-oracle")),
+        ({"kind": "learned", "algo": "ddpg", "shield": "twin"},
+         lambda m: m.learned and m.algo == "ddpg" and m.shield == "twin"),
+        ({"tags": ("planner", "reference")}, lambda m: m.name.startswith("planner-oracle")),
+        ({"where": lambda m: m.rule is not None}, lambda m: m.rule is not None),
+    ):  # fmt: skip
+        got = select(**query)
+        assert set(got) == {n for n, m in METHODS.items() if test(m)} and got
+        assert list(got) == sorted(got, key=names.index)
+    assert select(tags=("paper",)) == tuple(tagged("paper")) == ("dt-td3", "td3", "dt-ddpg", "ddpg")
+    assert set(select(kind="scripted")) == set(SCRIPTED)
+    with pytest.raises(MethodError, match="'nonsense'.*allowed: paper"):
+        select(tags=("nonsense",))
+    with pytest.raises(MethodError, match="'colour'.*allowed: action"):
+        select(colour="red")
+
+
 def test_each_learned_family_has_the_yardstick_of_its_env():
     assert yardstick(METHODS["dt-td3"]).name == "scripted"
     assert yardstick(METHODS["ddpg-ego-safe"]).name == "scripted-ego-safe"

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from skytwin.config import Config, from_dict, to_dict
-from skytwin.methods import METHODS
+from skytwin.methods import METHODS, select, tagged
 from skytwin.paths import results_dir, shipped
 from skytwin.tasks import BACKENDS, run_tasks
 from skytwin.threads import one_thread
@@ -43,12 +43,12 @@ OUTPUT_DIR = results_dir() / "reproduce"
 file (``--out results/figures`` regenerates the committed figures)."""
 TRAIN_DIR = shipped("results/train")
 """The shipped training logs (the convergence figures read them)."""
-LEARNED_METHODS = tuple(name for name, m in METHODS.items() if m.faithful)
+LEARNED_METHODS = tuple(tagged("paper"))
 """The paper's four methods, from the registry (``Method.faithful``)."""
-PLANNERS = tuple(n for n, m in METHODS.items() if m.kind == "planner" and "energy" not in m.tags)
+PLANNERS = select(kind="planner", without=("energy",))
 """The time planners (the least-energy reference is flown where energy is compared)."""
 SWEEP_METHODS = LEARNED_METHODS + PLANNERS
-EGO_METHODS = ("dt-td3-ego-safe", "td3-ego-safe", "dt-ddpg-ego-safe", "ddpg-ego-safe")
+EGO_METHODS = select(kind="learned", state="ego", substitute=True, train_obstacle_ratio=None)
 """Our documented change (egocentric state, trained and flown with the substituting
 shield), one per paper method, so the paper's DT and TD3-vs-DDPG claims are also checked
 on policies that learned to fly within this machine's training budget."""

@@ -23,15 +23,17 @@ import numpy as np
 
 from skytwin.experiments.figures.fig_card import load_runs
 from skytwin.experiments.tables.report import evaluation_table, paired
-from skytwin.methods import METHODS
+from skytwin.methods import METHODS, select, tagged
 from skytwin.methods import paired as method_pairs
 
 YARDSTICK = "scripted-ego-link"
-RULES = ("scripted-ego-glide", "scripted-ego-glide-safe")
+RULES = tuple(tagged("baseline"))
 """The glide rules (``skytwin.planning.glide``): classical baselines that come down."""
 HARD_STATES = ("ego-link", "ego-near", "ego-seen")
 """The states of the hard-suite learners (the ego state with link entries)."""
-PLANNERS = ("planner-free", "planner-free-strict", "planner-twin")
+PLANNERS = select(kind="planner", without=("reference",))
+"""The classical planners that know only what a UAV could (the best one is the hard
+suites' planner yardstick)."""
 
 
 def _link_pairs(axis: str, better: str, worse: str) -> tuple[tuple[str, str], ...]:

@@ -1,23 +1,8 @@
-"""The methods of the paper's comparison, our variants and the planners, by name.
+"""The registry: every method of the comparison, our variants and the planners, as data.
 
-A *method* is a way to fly (docs/design.md section 5): a learned agent (TD3 or DDPG)
-with a shield mode, a scripted yardstick (a fixed action, no learning) or a classical
-planner; it is a point on named axes (:class:`Method`), and :data:`METHODS` below is the
-registry: every name, help text and list (``families``, ``paired``, ``tagged``,
-``yardstick``, ``LEARNED``) is read from it. Every method flies through the same
-:class:`skytwin.policy.Policy` interface, ``reset(env)`` then ``act(obs, env)`` each
-slot, so evaluation and the mission command treat them alike.
-
-Data and queries only: :func:`skytwin.env.factory.make_env` builds a method's env and
-:func:`skytwin.agents.policies.load_policy` its policy; the registry imports neither.
-
-The paper's four are ``dt-td3``, ``td3``, ``dt-ddpg``, ``ddpg`` (its state, absolute
-heading, cancelling shield, vetoed band). With DT the shield and the state use the twin
-map (``twin``); without DT only the most recent sensing (``snapshot``). A learned
-method's shipped policy is ``<models>/<name>.pt`` (:func:`models_dir`).
-
-Our changes are axes: the egocentric state (``*-ego*``), target-relative heading frames,
-the substituting shield (``*-safe``), the clamped band and mixed training densities.
+A method is a point on named axes (:class:`Method`); :data:`METHODS` maps each name to
+its entry, with the tags its axes imply (:data:`TAGS`). Queries on it live in
+``skytwin.methods.queries``; both are read through ``skytwin.methods``.
 """
 
 from __future__ import annotations
@@ -29,7 +14,6 @@ from typing import Any
 
 from skytwin.config import Config
 from skytwin.paths import models_dir
-from skytwin.twin.shield import SHIELD_MODES
 
 MODELS_DIR = models_dir()
 """The shipped policies (:func:`models_dir`)."""
@@ -240,6 +224,8 @@ TAGS = {
     "recommended": "what the project recommends flying (DEFAULT_MISSION_METHOD)",
     "yardstick": "a fixed action in a learned method's env, what learning must beat",
     "planner": "a classical planner",
+    "reference": "clairvoyant: reads the true city; the yardstick of every ratio (planner-oracle*)",
+    "baseline": "a hand rule that comes down to serve (the glides): what learning must beat",
     "superseded": "a learned recipe that a later one replaced (results/REPORT.md)",
     "energy": "minimises energy, not time (not in the time figures; may await training)",
 }
@@ -265,6 +251,8 @@ def _with_tags(method: Method) -> Method:
         "recommended": method.name == DEFAULT_MISSION_METHOD,
         "yardstick": method.kind == "scripted" and method.rule is None,  # as yardstick()
         "planner": method.kind == "planner",
+        "reference": method.kind == "planner" and method.name.startswith("planner-oracle"),
+        "baseline": method.kind == "scripted" and method.rule is not None,
     }
     tags = tuple(tag for tag in TAGS if tag in method.tags or implied.get(tag))
     return dataclasses.replace(method, tags=tags)
@@ -401,100 +389,5 @@ METHODS: dict[str, Method] = {
 LEARNED = tuple(name for name, m in METHODS.items() if m.learned)
 SCRIPTED = tuple(name for name, m in METHODS.items() if m.kind == "scripted")
 
-
-def yardstick(method: Method) -> Method | None:
-    """The fixed-action scripted method of the same env (state, frame, shield rule, band).
-
-    The scripted methods fly in ``twin`` mode; a fixed action reads no state, so the
-    mode changes only what its shield knows. A rule (``scripted-ego-glide``) is a
-    baseline, not a yardstick. None when the env has no fixed-action method.
-    """
-    for m in METHODS.values():
-        same_env = all(getattr(m, a) == getattr(method, a) for a in ENV_AXES)
-        if m.kind == "scripted" and m.rule is None and same_env:
-            return m
-    return None
-
-
-def _other_axes(method: Method, axis: str) -> tuple:
-    """The method's values on every axis but ``axis`` (its name, help text and tags aside)."""
-    skip = {"name", "description", "tags", axis}
-    return tuple(getattr(method, f.name) for f in dataclasses.fields(Method) if f.name not in skip)
-
-
-def paired(axis: str, better: str, worse: str) -> list[tuple[str, str]]:
-    """(better, worse) learned methods that differ only on ``axis``, in registry order.
-
-    The paper's orderings are ``paired("shield", "twin", "snapshot")`` (DT beats no DT)
-    and ``paired("algo", "td3", "ddpg")`` (TD3 beats DDPG).
-    """
-    learned = [m for m in METHODS.values() if m.learned]
-    return [
-        (a.name, b.name)
-        for a in learned
-        for b in learned
-        if getattr(a, axis) == better
-        and getattr(b, axis) == worse
-        and _other_axes(a, axis) == _other_axes(b, axis)
-    ]
-
-
 ENV_AXES = ("state", "frame", "substitute", "boundary")
 """What makes two methods fly the same env (a fixed action reads no state)."""
-
-
-def families() -> list[list[str]]:
-    """The methods grouped by env (:data:`ENV_AXES`), planners last.
-
-    Within a group the learned methods come first, then their yardstick: the row order
-    of every results table.
-    """
-    groups: dict[tuple, list[str]] = {}
-    for m in METHODS.values():
-        key = ("planner",) if m.kind == "planner" else tuple(getattr(m, a) for a in ENV_AXES)
-        groups.setdefault(key, []).append(m.name)
-    for members in groups.values():
-        members.sort(key=lambda n: METHODS[n].kind == "scripted")
-    planners = groups.pop(("planner",))
-    return [*groups.values(), planners]
-
-
-def with_shield(method: Method, shield: str | None) -> Method:
-    """``method`` flown with shield mode ``shield`` (None: its own), for a study.
-
-    Raises:
-        MethodError: an unknown mode, or a planner (it plans on its own map).
-    """
-    if shield is None or shield == method.shield:
-        return method
-    if shield not in SHIELD_MODES:
-        raise MethodError(f"--shield {shield!r}; allowed: {', '.join(SHIELD_MODES)}")
-    if method.kind == "planner":
-        raise MethodError(f"--shield applies to learned and scripted methods, not {method.name!r}")
-    return dataclasses.replace(method, shield=shield)
-
-
-def tagged(tag: str) -> list[str]:
-    """The names of the methods tagged ``tag`` (:data:`TAGS`), in registry order.
-
-    Raises:
-        MethodError: an unknown tag; the message names it and the known ones.
-    """
-    if tag not in TAGS:
-        raise MethodError(f"--tag {tag!r}; allowed: {', '.join(TAGS)}")
-    return [name for name, m in METHODS.items() if tag in m.tags]
-
-
-def get_method(name: str) -> Method:
-    """The registry entry for ``name``.
-
-    Raises:
-        MethodError: for an unknown name; the message lists the known ones.
-    """
-    if name not in METHODS:
-        import difflib
-
-        close = difflib.get_close_matches(name, list(METHODS), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise MethodError(f"unknown method {name!r}{hint} (known: {', '.join(METHODS)})")
-    return METHODS[name]
