@@ -254,7 +254,7 @@ def _progress(step, learning_starts=30, refill_until=0):
     learner = SimpleNamespace(step=step, refill_until=refill_until)
     run = SimpleNamespace(
         learner=learner,
-        agent=SimpleNamespace(cfg=SimpleNamespace(learning_starts=learning_starts)),
+        warmup_steps=learning_starts,
         schedule=SimpleNamespace(steps=1000, progress=True),
     )
     return Progress(run), learner

@@ -372,6 +372,18 @@ class MlpCritic(nn.Module):
         return self.net(torch.cat([obs, action], dim=1)).squeeze(1)
 
 
+class MlpValue(nn.Module):
+    """MLP state value: V (B,) of observations (B, D) (the critic of an on-policy agent)."""
+
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        self.net = _mlp([obs_dim, *hidden, 1], final_activation=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Values (B,)."""
+        return self.net(obs).squeeze(1)
+
+
 def _check_spaces(preset: str, obs_space: spaces.Space, action_space: spaces.Space) -> None:
     """Raise ValueError unless the spaces suit the preset."""
     if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:

@@ -42,6 +42,7 @@ from skytwin.agents.logbook import CHECKPOINT, EVAL_CSV, TRAIN_CSV, RunLog, epis
 from skytwin.learning.learner import Episode, Learner, TrainingDivergedError
 
 LOSS_COLUMNS = ("critic_loss", "q_mean", "actor_loss")
+"""The off-policy learner's losses, as ``train.csv`` columns."""
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,16 @@ class TrainingRun:
 
     def on_checkpoint(self) -> None:
         """A checkpoint was just written."""
+
+    @property
+    def loss_columns(self) -> tuple[str, ...]:
+        """The last update's losses in each ``train.csv`` row (blank before the first)."""
+        return LOSS_COLUMNS
+
+    @property
+    def warmup_steps(self) -> int:
+        """The steps before the first update (the progress bar times only those after)."""
+        return self.agent.cfg.learning_starts
 
     def validation_text(self, row: dict[str, Any]) -> str:
         """The progress bar's words for a validation."""
@@ -247,7 +258,8 @@ def drive(run: TrainingRun) -> None:
             for row, losses in run.advance():
                 clock.out_of_time()
                 row["wall_s"] = round(run.counters.wall_s, 1)
-                logs.write(TRAIN_CSV, row | _loss_columns(losses), row["episode"])
+                losses = {key: losses.get(key, "") for key in run.loss_columns}
+                logs.write(TRAIN_CSV, row | losses, row["episode"])
                 progress.episode(run.learner.step - before, row["return"])
                 _after_episode(run, logs, progress, row["episode"], before)
                 before = run.learner.step
@@ -282,11 +294,6 @@ def validate(run: TrainingRun) -> dict[str, Any]:
     return row
 
 
-def _loss_columns(losses: dict[str, float]) -> dict[str, Any]:
-    """The last update's losses, blank before learning starts (fixed CSV columns)."""
-    return {key: losses.get(key, "") for key in LOSS_COLUMNS}
-
-
 class _Clock:
     """The run's wall time, counted over its resumed parts, against ``max_minutes``."""
 
@@ -316,7 +323,7 @@ class Progress:
 
     def _updating(self) -> bool:
         learner = self.run.learner
-        return learner.step >= max(self.run.agent.cfg.learning_starts, learner.refill_until)
+        return learner.step >= max(self.run.warmup_steps, learner.refill_until)
 
     def _bar(self) -> Any:
         from tqdm import tqdm

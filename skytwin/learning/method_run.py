@@ -89,33 +89,20 @@ class _MethodRun(TrainingRun):
     """A run of one learned method: validation cities, the best policy, the record."""
 
     def __init__(self, method: Method, spec: RunSpec, out: Path, cfg: Config) -> None:
-        from skytwin.agents.policies import teacher_policy
-        from skytwin.agents.td3 import TD3Agent
         from skytwin.env.factory import make_env, make_vec_env
 
         set_torch_threads(spec.threads)
         self.method, self.spec, self.cfg = method, spec, cfg
-        vector = spec.envs > 1
+        self.on_policy = method.algo == "ppo"
+        vector = spec.envs > 1 or self.on_policy  # PPO steps the batched env, even of 1
         env = make_vec_env(method, cfg, spec.envs) if vector else make_env(method, cfg)
         self.eval_env = make_env(method, cfg)
-        self.td3 = td3_config(method, spec, cfg)
         space, act = self.eval_env.observation_space, self.eval_env.action_space  # one env's
-        agent = TD3Agent(
-            space,
-            act,
-            self.td3,
-            preset=spec.preset,
-            seed=spec.seed,
-            compile_networks=spec.compile_networks,
-        )
-        learner = Learner(
-            env,
-            agent,
-            np.random.default_rng(spec.seed),
-            train_freq=spec.train_freq,
-            teacher=teacher_policy(method),
-            utd=spec.rate,
-        )
+        rng = np.random.default_rng(spec.seed)
+        if self.on_policy:
+            agent, learner = self._ppo(env, space, act, rng)
+        else:
+            agent, learner = self._off_policy(env, space, act, rng)
         schedule = Schedule(
             steps=spec.steps,
             checkpoint_every=spec.checkpoint_every,
@@ -127,7 +114,39 @@ class _MethodRun(TrainingRun):
             env.reset(seed=spec.seed)  # seeds the env's scene stream once
         self.resumed_changes: list[str] = []
 
+    def _off_policy(self, env: Any, space: Any, act: Any, rng: np.random.Generator) -> tuple:
+        """TD3 (or DDPG) and the off-policy :class:`Learner`."""
+        from skytwin.agents.policies import teacher_policy
+        from skytwin.agents.td3 import TD3Agent
+
+        spec = self.spec
+        self.hyper = td3_config(self.method, spec, self.cfg)
+        agent = TD3Agent(space, act, self.hyper, preset=spec.preset, seed=spec.seed,
+                         compile_networks=spec.compile_networks)  # fmt: skip
+        learner = Learner(env, agent, rng, train_freq=spec.train_freq,
+                          teacher=teacher_policy(self.method), utd=spec.rate)  # fmt: skip
+        return agent, learner
+
+    def _ppo(self, env: Any, space: Any, act: Any, rng: np.random.Generator) -> tuple:
+        """PPO (``skytwin.agents.ppo``, its defaults) and the on-policy learner."""
+        from skytwin.agents.ppo import PPOAgent, PPOConfig
+        from skytwin.learning.ppo import PPOLearner
+
+        self.hyper = PPOConfig()
+        agent = PPOAgent(space, act, self.hyper, preset=self.spec.preset, seed=self.spec.seed)
+        return agent, PPOLearner(env, agent, rng, self.spec.steps)
+
     # -- the hooks of TrainingRun --------------------------------------------------------
+    @property
+    def loss_columns(self) -> tuple[str, ...]:
+        if self.on_policy:
+            return ("critic_loss", "actor_loss", "entropy", "approx_kl")
+        return super().loss_columns
+
+    @property
+    def warmup_steps(self) -> int:
+        return 0 if self.on_policy else self.hyper.learning_starts
+
     def first_seed(self) -> int | None:
         return self.spec.seed if self.vector else None  # one env: seeded in __init__
 
@@ -139,7 +158,7 @@ class _MethodRun(TrainingRun):
         return None if ratio is None else {"obstacle_ratio_range": ratio}
 
     def stores_buffer(self) -> bool:
-        return self.learner.buffer.nbytes <= MAX_STORED_BUFFER_BYTES
+        return not self.on_policy and self.learner.buffer.nbytes <= MAX_STORED_BUFFER_BYTES
 
     def restore(self, state: dict[str, Any]) -> bool:
         """Continue from a checkpoint; without a stored buffer, refill it first."""
@@ -181,7 +200,7 @@ class _MethodRun(TrainingRun):
             "shield": self.method.shield,
             "state": self.method.state,
             "run": self.spec.record(),
-            "td3": dataclasses.asdict(self.td3),
+            ("ppo" if self.on_policy else "td3"): dataclasses.asdict(self.hyper),
             "seed": self.spec.seed,
             "steps": self.learner.step,
             "episodes": c.episode,

@@ -89,8 +89,10 @@ def check_resume(
 
 
 def resumed_spec(spec: RunSpec, state: dict[str, Any]) -> RunSpec:
-    """``spec`` with the buffer size and preset of the run being resumed."""
+    """``spec`` with the buffer size (off-policy) and preset of the run being resumed."""
     agent = state["agent"]
+    if "buffer_size" not in agent["cfg"]:  # an on-policy agent keeps no buffer
+        return dataclasses.replace(spec, preset=agent["preset"])
     size = int(agent["cfg"]["buffer_size"])
     return dataclasses.replace(spec, buffer_size=size, preset=agent["preset"])
 
@@ -106,7 +108,7 @@ def check_steps(method: Method, spec: RunSpec, cfg: Config, state, out: Path) ->
             )
         _check_cap_left(spec, float(state["counters"]["wall_s"]), out)
         return
-    starts = td3_config(method, spec, cfg).learning_starts
+    starts = 0 if method.algo == "ppo" else td3_config(method, spec, cfg).learning_starts
     if spec.steps <= starts:
         raise TrainingError(
             f"--steps {spec.steps} <= learning starts {starts}: the run would take no update; "

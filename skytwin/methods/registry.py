@@ -33,7 +33,8 @@ class Method:
             learning: the yardstick each learned method is measured against).
         shield: the env's shield mode: ``twin``, ``snapshot`` or ``strict``.
         description: one line for help texts.
-        algo: ``"td3"`` or ``"ddpg"`` for learned methods, else None.
+        algo: ``"td3"`` or ``"ddpg"`` for learned methods (``"ppo"``: on-policy, trained
+            on the batched env, ``skytwin.agents.ppo``), else None.
         planner: the planner's name for ``skytwin.planning.make_planner``, else None.
         state: ``"maps"`` (the paper's (2, m, n) state) or ``"ego"`` (the egocentric
             vector of :mod:`skytwin.env.ego_state`, our change for the CPU budget), with
@@ -333,6 +334,9 @@ METHODS: dict[str, Method] = {
         _learned("ddpg-ego-link", "ddpg", "snapshot",
                  "ddpg for heavy data: ego state with link entries, progress reward, clamp",
                  tags=_SUPERSEDED, **_EGO_LINK),
+        _learned("dt-ppo-ego-link", "ppo", "twin",
+                 "PPO in the dt-td3-ego-link env, trained on the batched env (--envs N)",
+                 **_EGO_LINK),
         _learned("dt-td3-ego-near", "td3", "twin",
                  "dt-td3-ego-link taught by the glide rule, progress-time reward, near-field state",
                  **_EGO_NEAR),
