@@ -163,6 +163,10 @@ class Simulator:
         self._propulsion = Propulsion.of(cfg.energy)
         self.fleet_veto: Callable[[tuple, tuple], bool] | None = None
         """Set by a fleet (``skytwin.fleet``): True cancels move p -> q (other UAVs)."""
+        self.obstacle_vetoes = True
+        """False: the shield cancels only moves that leave the flight box, never one for an
+        obstacle in the twin (the clairvoyant reference under noisy sensing, which knows
+        the city: ``skytwin.planning.policy.OraclePlanner``); a crash is still a crash."""
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -271,14 +275,15 @@ class Simulator:
             energy_j=energy_j,
         )
 
-    def fork(self, boundary: str | None = None) -> Simulator:
+    def fork(self, boundary: str | None = None, shield_mode: str | None = None) -> Simulator:
         """An independent copy of the mission as it stands, to fly ahead on (a look-ahead).
 
         Everything is copied: position, twin, coverage, data delivered, counts and the RNG
         state, so the copy flown with the same actions draws the same fading and echoes and
         ends the same way. ``boundary`` (``veto`` or ``clamp``) lets the copy fly under
-        another band rule, the one world setting a method chooses (``Method.config``).
-        A fleet's veto is not carried over (the other UAVs are not copied).
+        another band rule, the one world setting a method chooses (``Method.config``), and
+        ``shield_mode`` under another shield mode (what its shield and state read of the
+        same twin). A fleet's veto is not carried over (the other UAVs are not copied).
         """
         veto, self.fleet_veto = self.fleet_veto, None
         try:
@@ -288,6 +293,9 @@ class Simulator:
         if boundary is not None and boundary != self.cfg.uav.boundary:
             twin.cfg = self.cfg.override({"uav.boundary": boundary})
             twin._clamp = boundary == "clamp"
+        if shield_mode is not None and shield_mode != self.shield_mode:
+            twin.shield_mode = shield_mode
+            twin._shield = Shield(twin.cfg, grid_of(twin.cfg.area), shield_mode)
         return twin
 
     def use_twin(self, twin: TwinMap) -> None:
@@ -303,7 +311,10 @@ class Simulator:
 
     def _fly(self, p: tuple, q: tuple) -> tuple[bool, bool]:
         """Steps 3-5: shield, crash test, move. Returns (averted, crash)."""
-        shield = self._shield.averted(p, q, self._twin)
+        if self.obstacle_vetoes:
+            shield = self._shield.averted(p, q, self._twin)
+        else:
+            shield = self._shield.leaves_area(q)
         if shield or (self.fleet_veto is not None and self.fleet_veto(p, q)):
             self.averted_total += 1
             if (  # counted (and reported) for noisy sensing only

@@ -12,7 +12,7 @@ from skytwin.agents.policies import load_policy
 from skytwin.config import Config
 from skytwin.env.factory import make_env
 from skytwin.evaluate import heldout_seed
-from skytwin.methods import SCRIPTED, get_method
+from skytwin.methods import MODELS_DIR, SCRIPTED, get_method, with_shield
 from skytwin.planning.onthemove import OnTheMovePolicy
 from skytwin.planning.policy import OwnPlan
 from skytwin.planning.portfolio import fly_candidate, portfolio, replay
@@ -178,3 +178,41 @@ def test_closing_in_on_a_slowly_served_gu_beats_waiting_at_the_cone_edge():
     }
     waits, closes = flights["on-the-move+map"], flights["on-the-move-close+map"]
     assert closes.completed and closes.slots < waits.slots - 100, (closes.slots, waits.slots)
+
+
+def test_under_noisy_sensing_the_reference_flies_the_noise_trained_runs_in_their_own_mode():
+    """Noisy paper city 7: the noise-trained td3-ego-link seed 0 (a snapshot-shield policy)
+    completes in 61 slots; the reference used to take 62, flying it with the twin shield's
+    false alarms. Now it flies each learned policy in its own mode and vetoes no obstacle
+    of its noisy twin on its own flight (it knows the city): no slower, and never averted."""
+    cfg = Config().override({"sensing.model": "isac"})
+    seed = heldout_seed(cfg, 7)
+    scene = scene_from_seed(cfg, seed)
+    method = get_method("td3-ego-link")
+    run = MODELS_DIR / "noisy" / "td3-ego-link" / "seed-0.pt"
+    with pytest.warns(UserWarning, match="other dynamics"):  # trained at a 120 m ceiling
+        theirs = fly(make_env(method, cfg), load_policy(method, cfg, run), scene, seed=seed)
+    ref, env, policy = _flown("planner-oracle", cfg, scene, seed)
+    assert theirs["completed"] and ref["completed"] and ref["slots"] <= theirs["slots"]
+    assert ref["averted_collisions"] == 0 and not env.unwrapped.sim.obstacle_vetoes
+    labels = {f.label for f in policy.replays}
+    assert {"td3-ego-link@noisy-seed-0", "td3-ego-link@noisy-seed-1"} <= labels
+
+
+def test_a_fork_in_another_shield_mode_flies_as_a_mission_made_in_that_mode():
+    cfg, scene, seed = _city("paper", 2)
+    made = {}
+    for mode in ("twin", "snapshot"):
+        env = make_env(with_shield(get_method("scripted"), mode), cfg)
+        env.reset(seed=seed, options={"scene": scene})
+        made[mode] = env.unwrapped.sim
+    fork = made["twin"].fork(shield_mode="snapshot")
+    plan = np.random.default_rng(0).uniform(-1, 1, (60, 3))  # random moves: some averted
+    averted = 0
+    for action in plan:
+        a, b = fork.step(action), made["snapshot"].step(action)
+        assert np.array_equal(a.position_m, b.position_m) and a.averted == b.averted
+        averted += a.averted
+        np.testing.assert_array_equal(fork.state_height_m(), made["snapshot"].state_height_m())
+    assert fork.shield_mode == "snapshot" and made["twin"].shield_mode == "twin"
+    assert averted > 0  # the check met the shield

@@ -58,18 +58,31 @@ class OraclePlanner:
         self.replays: list[Flight] = []
 
     def candidates(self, sim: Any) -> list[Candidate]:
-        """The portfolio for ``sim``'s episode (full-map versions with noise-free sensing)."""
+        """The portfolio for ``sim``'s episode.
+
+        Full-map versions with noise-free sensing; under noisy sensing the learned
+        policies in their own shield modes.
+        """
         exact = sim.twin.exact
         plan = lambda: OwnPlan(self.cfg, **self.plan_kwargs)  # noqa: E731
         replanners = {name: _maker(name, self.cfg) for name in REPLANNERS}
-        return portfolio(plan, sim.shield_mode, exact, self.cfg, True, replanners)
+        return portfolio(
+            plan, sim.shield_mode, exact, self.cfg, True, replanners, own_modes=not exact
+        )
 
     objective = "time"
     """What the chosen flight minimises (``portfolio.OBJECTIVES``)."""
 
     def reset(self, env: Any) -> None:
-        """Choose the flight: every candidate flown ahead on copies of the episode."""
+        """Choose the flight: every candidate flown ahead on copies of the episode.
+
+        Under noisy sensing the reference's own flight (and so every replay on a copy of
+        it) is vetoed by no obstacle in the twin: it knows the city, so a false alarm of
+        the noisy twin does not stop it (a move into a building is still a crash).
+        """
         sim = _sim(env)
+        if not sim.twin.exact:
+            sim.obstacle_vetoes = False
         self._slot = 0
         self.live: OwnPlan | None = None
         self.flight, self.replays = best_flight(

@@ -13,7 +13,11 @@ on a GU it serves slowly), the replanners ``planner-twin`` and ``planner-free`` 
 the twin as sensed, so under noisy sensing too the reference flies what they fly), and
 every scripted method of :mod:`skytwin.methods` (the fixed actions and the glide rules),
 and every learned method's shipped policy (:func:`shipped_policies`), each in its own env
-(frame, state, substitution, band rule) with the reference's shield mode. The rules are
+(frame, state, substitution, band rule) with the reference's shield mode. Under noisy
+sensing the learned policies fly in their own shield modes (as they are evaluated), the
+runs trained under noise (``models/noisy/``) join them, and the reference's own env
+vetoes no obstacle of its noisy twin (``Simulator.obstacle_vetoes``): it knows the city,
+so a false alarm does not stop its flight or a replay (a crash is still a crash). The rules are
 flown twice: as they fly (the twin starts empty; for a scripted method the reference then
 matches it exactly) and with the twin holding the whole true city from the first slot
 (the full-knowledge version; noise-free sensing only); the replanners and the learned
@@ -116,12 +120,14 @@ def portfolio(
     cfg: Any = None,
     learned: bool = False,
     replanners: dict[str, Callable[[], Policy]] | None = None,
+    own_modes: bool = False,
 ) -> list[Candidate]:
     """The reference's candidates: its own plan first, serving on the move, every scripted method.
 
     Args:
         plan: a fresh policy flying the oracle's own plan.
-        shield: the reference env's shield mode (every candidate flies in it).
+        shield: the reference env's shield mode (every candidate flies in it, except the
+            learned policies where ``own_modes``).
         full_map: add each rule's full-map version (noise-free sensing only).
         cfg: the configuration the shipped policies fly (``learned``).
         learned: add every learned method's shipped policy (:func:`shipped_policies`;
@@ -129,6 +135,8 @@ def portfolio(
         replanners: name -> a fresh policy, the replanners flown as candidates (as
             they fly: on the twin as sensed; :class:`~skytwin.planning.policy.OraclePlanner`
             passes ``planner-twin`` and ``planner-free``).
+        own_modes: fly each learned policy in its own method's shield mode, as it is
+            evaluated (noisy sensing, where the reference's replay vetoes no obstacle).
     """
     own = _in_mode(METHODS["planner-oracle"], shield)
     out = [Candidate("plan", own, plan)]
@@ -150,10 +158,10 @@ def portfolio(
     if learned:
         if cfg is None:
             raise ValueError("portfolio(learned=True) needs cfg: the config the policies fly")
-        out += [
-            Candidate(name, _in_mode(METHODS[name], shield), _shared(policy))
-            for name, policy in shipped_policies(cfg).items()
-        ]
+        for label, policy in shipped_policies(cfg).items():
+            method = METHODS[label.split("@")[0]]
+            mode = method if own_modes else _in_mode(method, shield)
+            out.append(Candidate(label, mode, _shared(policy)))
     return out
 
 
@@ -161,32 +169,61 @@ _SHIPPED: dict[tuple, dict[str, Policy]] = {}
 """Loaded shipped policies by (models folder, trained area): each is loaded once a process."""
 
 
-def shipped_policies(cfg: Any) -> dict[str, Policy]:
-    """Every learned method's shipped default policy (``models/<name>.pt``) that flies ``cfg``.
+NOISY_RUNS = "noisy"
+"""The folder of ``models/`` holding the runs trained under noisy sensing
+(``<method>/seed-<s>.pt``, docs/design.md section 11)."""
 
-    A method without a shipped file, or whose policy was trained on another area, is left
-    out (from a wheel without ``models/`` there are none). The policies are deterministic
-    and memoryless, so one loaded copy serves every flight.
+
+def shipped_policies(cfg: Any) -> dict[str, Policy]:
+    """Every learned method's shipped policy that flies ``cfg``, by candidate label.
+
+    The default policies (``models/<name>.pt``, labelled by the method's name) and, under
+    noisy sensing, the runs trained with it (``models/noisy/<name>/seed-<s>.pt``,
+    labelled ``<name>@noisy-seed-<s>``). A method without a shipped file, or whose policy
+    was trained on another area, is left out (from a wheel without ``models/`` there are
+    none). The policies are deterministic and memoryless, so one loaded copy serves
+    every flight.
     """
+    from skytwin.methods import MODELS_DIR
+
+    key = (str(MODELS_DIR), repr(cfg.area), cfg.sensing.exact)
+    if key not in _SHIPPED:
+        files = _policy_files(MODELS_DIR, noisy=not cfg.sensing.exact)
+        _SHIPPED[key] = {
+            label: policy
+            for label, (name, path) in files.items()
+            if (policy := _loaded(METHODS[name], cfg, path)) is not None
+        }
+    return _SHIPPED[key]
+
+
+def _policy_files(models: Any, noisy: bool) -> dict[str, tuple[str, Any]]:
+    """Candidate label -> (method, policy file) of the shipped policies (see above)."""
+    from skytwin.methods import LEARNED
+
+    files = {}
+    for name in LEARNED:
+        default = METHODS[name].default_policy_path
+        if default.exists():
+            files[name] = (name, default)
+        if noisy:
+            for path in sorted((models / NOISY_RUNS / name).glob("seed-*.pt")):
+                files[f"{name}@noisy-{path.stem}"] = (name, path)
+    return files
+
+
+def _loaded(method: Method, cfg: Any, path: Any) -> Policy | None:
+    """The policy in ``path`` for ``cfg``, or None when it cannot fly it (another area)."""
     import warnings
 
-    from skytwin.methods import LEARNED, MODELS_DIR, MethodError
+    from skytwin.methods import MethodError
 
-    key = (str(MODELS_DIR), repr(cfg.area))
-    if key not in _SHIPPED:
-        found = {}
-        for name in LEARNED:
-            method = METHODS[name]
-            if not method.default_policy_path.exists():
-                continue
-            try:
-                with warnings.catch_warnings():  # other dynamics: it flies all the same
-                    warnings.simplefilter("ignore")
-                    found[name] = load_policy(method, cfg)
-            except MethodError:
-                continue
-        _SHIPPED[key] = found
-    return _SHIPPED[key]
+    try:
+        with warnings.catch_warnings():  # other dynamics: it flies all the same
+            warnings.simplefilter("ignore")
+            return load_policy(method, cfg, path)
+    except MethodError:
+        return None
 
 
 def _shared(policy: Policy) -> Callable[[], Policy]:
@@ -253,7 +290,8 @@ def fly_candidate(
     The caps: ``cap`` slots, or ``energy_cap_j`` joules spent.
     """
     ref = env.unwrapped
-    fork = ref.sim.fork(cand.method.boundary)
+    fork = ref.sim.fork(cand.method.boundary, cand.method.shield)
+    fork.obstacle_vetoes = True  # a candidate flies as it flies (the reference may not veto)
     if cand.full_map:
         twin = fork.twin
         full = np.ones(twin.known.shape, dtype=bool)
