@@ -16,31 +16,14 @@ import numpy as np  # noqa: E402
 
 from skytwin.experiments.common import number, rolling  # noqa: E402
 
-STYLE = {  # method -> colour, line style, marker, label
-    "dt-td3": ("tab:red", "-", "o", "DT-assisted SATD3TD (dt-td3)"),
-    "td3": ("tab:blue", "-", "s", "SATD3TD without DT (td3)"),
-    "dt-ddpg": ("tab:orange", "--", "^", "DT-assisted SADDPG (dt-ddpg)"),
-    "ddpg": ("tab:green", "--", "v", "SADDPG without DT (ddpg)"),
-    "planner-oracle": ("0.2", ":", "*", "planner-oracle (knows the city)"),
-    "planner-twin": ("tab:purple", ":", "D", "planner-twin (replans on the twin)"),
-    "dt-td3-ego": ("tab:brown", "-.", "P", "dt-td3-ego (egocentric state, our change)"),
-    "td3-ego": ("tab:cyan", "-.", "X", "td3-ego (egocentric state, our change)"),
-    "dt-td3-ego-safe": ("tab:pink", "-", "P", "dt-td3-ego-safe (our change)"),
-    "td3-ego-safe": ("tab:olive", "-", "X", "td3-ego-safe (our change)"),
-    "dt-ddpg-ego-safe": ("goldenrod", "--", "<", "dt-ddpg-ego-safe (our change)"),
-    "ddpg-ego-safe": ("teal", "--", ">", "ddpg-ego-safe (our change)"),
-    "dt-td3-map-safe": ("darkred", "-", "h", "dt-td3-map-safe (paper's state, our change)"),
-    "dt-td3-map-cone": ("crimson", "-", "h", "dt-td3-map-cone (paper's state, our change)"),
-    "td3-map-cone": ("navy", "-", "H", "td3-map-cone (paper's state, our change)"),
-    "dt-td3-map-narrow": ("firebrick", "-", "d", "dt-td3-map-narrow (paper's state, our change)"),
-    "td3-map-narrow": ("royalblue", "-", "D", "td3-map-narrow (paper's state, our change)"),
-    "dt-ddpg-map-narrow": ("darkorange", "--", "^", "dt-ddpg-map-narrow (paper's state, ours)"),
-    "dt-td3-ego-mix": ("magenta", "-", "*", "dt-td3-ego-mix (mixed densities, our change)"),
-    "scripted-map-narrow": ("black", (0, (1, 1)), "|", "scripted-map-narrow (fixed action)"),
-    "scripted-map-safe": ("black", (0, (1, 1)), "|", "scripted-map-safe (fixed action)"),
-    "scripted-map-cone": ("black", (0, (1, 1)), "|", "scripted-map-cone (fixed action)"),
-    "scripted-ego-safe": ("0.45", (0, (1, 1)), "_", "scripted-ego-safe (fixed action)"),
-}
+LINE_BY_SHIELD = {"twin": "-", "snapshot": "--", "strict": "-."}
+"""A learned method's line: solid with the twin (DT-assisted), dashed without."""
+MARKER_BY_ALGO = {"td3": "o", "ddpg": "^", "ppo": "s"}
+"""A learned method's marker: its algorithm."""
+PAPER_NAMES = {"td3": "SATD3TD", "ddpg": "SADDPG"}
+"""The paper's names of its two algorithms (the labels of its four methods)."""
+PLANNER_MARKERS = ("*", "D", "P", "X", "h", "H")
+"""The planners' markers, in registry order."""
 
 
 LOG_X_EPISODES = 300
@@ -48,23 +31,64 @@ LOG_X_EPISODES = 300
 
 
 def style(method: str) -> dict:
-    """Colour, line style, marker and label of ``method`` (grey for an unknown one).
+    """Colour, line style, marker and label of ``method``, derived from its axes.
 
-    A one-change variant (``methods.ONE_CHANGES``) takes its colour from its change and
-    its line from its shield (solid with the twin, dashed without).
+    A learned method's colour is its family's (every axis but the shield: a DT pair
+    shares it), its line the shield's (:data:`LINE_BY_SHIELD`), its marker the
+    algorithm's (:data:`MARKER_BY_ALGO`); scripted methods are black and dotted (the
+    rules grey), planners grey and dotted, each with its own marker; an unknown name is
+    grey.
     """
-    color, ls, marker, label = STYLE.get(method) or _one_change_style(method)
-    return {"color": color, "ls": ls, "marker": marker, "label": label}
-
-
-def _one_change_style(method: str) -> tuple:
-    from skytwin.methods import METHODS, ONE_CHANGES
+    from skytwin.methods import METHODS
 
     m = METHODS.get(method)
-    if m is None or not m.one_change:
-        return ("0.5", "-", ".", method)
-    index = list(ONE_CHANGES).index(method.rsplit("-", 1)[1])
-    return (f"C{index}", "-" if m.shield == "twin" else "--", "o", method)
+    if m is None:
+        return {"color": "0.5", "ls": "-", "marker": ".", "label": method}
+    if m.kind == "planner":
+        planners = [n for n, x in METHODS.items() if x.kind == "planner"]
+        marker = PLANNER_MARKERS[planners.index(method) % len(PLANNER_MARKERS)]
+        return {"color": "0.25", "ls": ":", "marker": marker, "label": method}
+    if m.kind == "scripted":
+        rule = m.rule is not None
+        return {"color": "0.45" if rule else "black", "ls": (0, (1, 1)),
+                "marker": "_" if rule else "|", "label": method}  # fmt: skip
+    colours = _palette()
+    colour = colours[_families().index(_family(m)) % len(colours)]
+    return {"color": colour, "ls": LINE_BY_SHIELD.get(m.shield, "-"),
+            "marker": MARKER_BY_ALGO.get(m.algo, "."), "label": _label(m)}  # fmt: skip
+
+
+def _palette() -> list:
+    """27 distinct colours: tab10, then Dark2 and Set1 (one per learned family)."""
+    return [c for name in ("tab10", "Dark2", "Set1") for c in matplotlib.colormaps[name].colors]
+
+
+def _family(m) -> tuple:
+    """A learned method's axes but its shield, name and words (a DT pair's common key)."""
+    import dataclasses
+
+    skip = {"name", "description", "tags", "shield"}
+    return tuple(getattr(m, f.name) for f in dataclasses.fields(m) if f.name not in skip)
+
+
+def _families() -> list[tuple]:
+    """The learned families in registry order (the colour cycle follows it)."""
+    from skytwin.methods import METHODS
+
+    out: list[tuple] = []
+    for m in METHODS.values():
+        if m.learned and _family(m) not in out:
+            out.append(_family(m))
+    return out
+
+
+def _label(m) -> str:
+    """The paper's name for its four methods, the method's name for the others."""
+    if not m.faithful:
+        return m.name
+    paper = PAPER_NAMES[m.algo]
+    words = f"DT-assisted {paper}" if m.shield == "twin" else f"{paper} without DT"
+    return f"{words} ({m.name})"
 
 
 def save(fig, path: str | Path) -> Path:
