@@ -1,6 +1,7 @@
 """PPO: advantages against a brute-force sum, the reward scale, the update's direction,
 and a method's PPO run through the one driver (train, resume, fly the shipped policy)."""
 
+import csv
 import json
 
 import numpy as np
@@ -119,3 +120,53 @@ def test_a_ppo_run_trains_resumes_and_ships_a_policy_that_flies(tmp_path):
                                 "--json", str(tmp_path / "e.json")])  # fmt: skip
     assert flown.exit_code == 0, flown.output
     assert json.loads((tmp_path / "e.json").read_text())["aggregate"]["missions"] == 2
+
+
+def test_a_rollout_on_the_batched_env_masks_exactly_the_reset_steps():
+    """With next-step autoreset the step after each end is no transition: the update sees
+    N x T minus one sample for every mission that ended before the rollout's last slot."""
+    from skytwin.config import Config
+    from skytwin.env.factory import make_vec_env
+    from skytwin.learning.ppo import PPOLearner
+    from skytwin.methods import get_method
+
+    method = get_method("dt-ppo-ego-link")
+    cfg = Config().override({"slot.max_slots": 20})
+    env = make_vec_env(method, cfg, 3)
+    agent = PPOAgent(env.single_observation_space, env.single_action_space,
+                     PPOConfig(rollout_slots=50, epochs=1, minibatches=1), seed=0)  # fmt: skip
+    seen = {}
+    update = agent.update
+    agent.update = lambda batch, rng, lr: (
+        seen.setdefault("n", len(batch["obs"])) and update(batch, rng, lr)
+    )
+    learner = PPOLearner(env, agent, np.random.default_rng(0), total_steps=10_000)
+    learner.start(seed=0)
+    rollout = learner._rollout
+    kept = {}
+
+    def spy():
+        kept["roll"] = rollout()
+        return kept["roll"]
+
+    learner._rollout = spy
+    episodes = learner.vector_step()
+    done = kept["roll"]["done"]
+    assert seen["n"] == 3 * 50 - int(done[:-1].sum()) and len(episodes) == int(done.sum()) > 0
+    assert all(ep.length <= 20 for ep in episodes) and learner.step == 150
+    assert not kept["roll"]["valid"][1:][done[:-1]].any()  # each end's next step is masked
+    env.close()
+
+
+def test_a_ppo_rollout_ending_many_episodes_validates_and_checkpoints_once(tmp_path):
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    run = tmp_path / "run"
+    got = RUNNER.invoke(app, ["train", "--method", "dt-ppo-ego-link", "--config", str(config),
+                              "--envs", "4", "--eval-every", "2", "--checkpoint-every", "2",
+                              "--threads", "1", "--steps", "512", "--out", str(run)])  # fmt: skip
+    assert got.exit_code == 0, got.output
+    with (run / "eval.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2  # one a rollout, though each ends about 12 episodes
+    assert all(int(r["episode"]) % 2 == 0 for r in rows)

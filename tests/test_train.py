@@ -95,6 +95,8 @@ def test_an_interrupted_run_resumed_equals_one_run_straight_through(tmp_path):
     )
     # one update per step after step learning_starts = 100: steps 101..300
     assert a.steps == 300 and a.episodes == 6 and a.updates == 200 and len(a.evaluations) == 2
+    with (tmp_path / "b" / "eval.csv").open() as f:
+        assert [int(r["step"]) for r in csv.DictReader(f)] == [150, 300]  # the last one too
     assert _rows_but_wall_time(tmp_path / "a") == _rows_but_wall_time(tmp_path / "b")
     assert any((tmp_path / "b" / "tb").iterdir())
 

@@ -174,7 +174,8 @@ class PPOAgent:
         logp = dist.log_prob(mb["actions"]).sum(1)
         ratio = (logp - mb["logp"]).exp()
         adv = mb["advantages"]
-        adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
+        if len(adv) > 1:  # a one-sample batch keeps its sign
+            adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
         policy_loss = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv).mean()
         value_loss = 0.5 * (self.value(mb["obs"]) - mb["returns"]).pow(2).mean()
         entropy = dist.entropy().sum(1).mean()

@@ -8,12 +8,14 @@ cities, the best policy kept, the record) and ``skytwin.learning.loop`` (any Gym
 env: the Pendulum benchmark, the tests). Why one: a fix to resume, the time cap, the
 schedule or the logs holds for every training.
 
-The schedule (:class:`Schedule`): validation after every ``eval_every_episodes``-th
-episode and after the episode in which the step count reaches a multiple of
-``eval_every_steps`` (0 turns either off); a checkpoint after every
-``checkpoint_every``-th episode. A run ends at ``steps`` (its last episode cut there;
-a vector run at the first multiple of N at or past it) or, earlier, once
-``max_minutes`` of wall time are spent over the whole run, resumed parts included.
+The schedule (:class:`Schedule`): validation after the advance (one episode of one env,
+one vector step or rollout of many) in which the episode count reaches a multiple of
+``eval_every_episodes`` or the step count one of ``eval_every_steps`` (0 turns either
+off), and at the end if asked; a checkpoint after the advance in which the episode count
+reaches a multiple of ``checkpoint_every``; each at most once an advance. A run ends
+at ``steps`` (its last episode cut there; a vector run at the first advance at or past
+it) or, earlier, once ``max_minutes`` of wall time are spent over the whole run,
+resumed parts included.
 
 The checkpoint (``checkpoint.pt``, written atomically): ``identity`` (what a resumed run
 must share with the run it continues), ``envs`` (how many envs it steps), the learner's
@@ -61,13 +63,8 @@ class Schedule:
     """Stop after this much wall time over the whole run (None: no cap)."""
     progress: bool = True
     """Show the progress bar."""
-
-    def validation_due(self, episode: int, before: int, after: int) -> bool:
-        """Whether a validation follows episode ``episode`` (steps ``before`` to ``after``)."""
-        every_ep, every_step = self.eval_every_episodes, self.eval_every_steps
-        by_episode = every_ep > 0 and episode % every_ep == 0
-        by_step = every_step > 0 and after // every_step > before // every_step
-        return by_episode or by_step
+    validate_at_end: bool = False
+    """Validate once more where the run ends, unless it just did."""
 
 
 @dataclass
@@ -244,26 +241,33 @@ class TrainingRun:
 def drive(run: TrainingRun) -> None:
     """Run ``run`` to its step budget or time cap, logging, validating and checkpointing.
 
-    The run is checkpointed where it ends (an interruption propagates with the
-    last scheduled checkpoint kept: the caller decides whether to write one).
+    After each advance (one episode of one env, or one vector step or rollout, which may
+    end several episodes) its rows are written, then at most one validation and one
+    checkpoint follow, when the advance crossed their count. At the end, the run's
+    closing validation (``Schedule.validate_at_end``) and a checkpoint where it ended.
+    An interruption propagates with the last checkpoint kept: the caller decides whether
+    to write one.
     """
     resumed = run.counters.episode if run.resumed else None
-    logs = RunLog(run.out, resumed, resumed)
-    run.begin()
+    logs = RunLog(run.out, resumed, None if resumed is None else resumed + 1)
     clock = _Clock(run)
     progress = Progress(run)
     try:
+        run.begin()
         while run.learner.step < run.schedule.steps and not clock.out_of_time():
-            before = run.learner.step
+            before, first = run.learner.step, run.counters.episode
+            moved = before
             for row, losses in run.advance():
                 clock.out_of_time()
                 row["wall_s"] = round(run.counters.wall_s, 1)
                 losses = {key: losses.get(key, "") for key in run.loss_columns}
                 logs.write(TRAIN_CSV, row | losses, row["episode"])
-                progress.episode(run.learner.step - before, row["return"])
-                _after_episode(run, logs, progress, row["episode"], before)
-                before = run.learner.step
-            progress.moved(run.learner.step - before)
+                progress.episode(run.learner.step - moved, row["return"])
+                moved = run.learner.step
+            progress.moved(run.learner.step - moved)
+            _after_advance(run, logs, progress, first, before)
+        if run.schedule.validate_at_end and not _validated_here(run):
+            _validation(run, logs, progress, run.counters.episode)
     finally:
         progress.close()
         clock.out_of_time()  # the wall time up to an interruption too
@@ -272,16 +276,39 @@ def drive(run: TrainingRun) -> None:
         run.checkpoint()  # resumable where it ended
 
 
-def _after_episode(
-    run: TrainingRun, logs: RunLog, progress: Progress, episode: int, before: int
+def _crossed(every: int, before: int, after: int) -> int | None:
+    """The last multiple of ``every`` in (before, after], None if none (or every = 0)."""
+    if every <= 0 or after // every <= before // every:
+        return None
+    return after // every * every
+
+
+def _after_advance(
+    run: TrainingRun, logs: RunLog, progress: Progress, first: int, before: int
 ) -> None:
-    """The validation and the checkpoint due after episode ``episode`` (from step ``before``)."""
-    if run.schedule.validation_due(episode, before, run.learner.step):
-        row = validate(run)
-        logs.write(EVAL_CSV, {"episode": episode} | row, episode)
-        progress.validated(run.validation_text(row))
-    if episode % run.schedule.checkpoint_every == 0:
+    """The validation and the checkpoint due after an advance (each at most once).
+
+    The advance took the episode count from ``first`` and the step count from
+    ``before`` to where they are now.
+    """
+    c, schedule, step = run.counters, run.schedule, run.learner.step
+    by_episode = _crossed(schedule.eval_every_episodes, first, c.episode)
+    if by_episode is not None or _crossed(schedule.eval_every_steps, before, step) is not None:
+        _validation(run, logs, progress, c.episode if by_episode is None else by_episode)
+    if _crossed(schedule.checkpoint_every, first, c.episode) is not None:
         run.checkpoint()
+
+
+def _validation(run: TrainingRun, logs: RunLog, progress: Progress, episode: int) -> None:
+    """A validation, written to ``eval.csv`` as of episode ``episode``."""
+    row = validate(run)
+    logs.write(EVAL_CSV, {"episode": episode} | row, episode)
+    progress.validated(run.validation_text(row))
+
+
+def _validated_here(run: TrainingRun) -> bool:
+    evaluations = run.counters.evaluations
+    return bool(evaluations) and evaluations[-1][0] == run.learner.step
 
 
 def validate(run: TrainingRun) -> dict[str, Any]:

@@ -39,11 +39,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from skytwin.agents import TD3Agent, load_checkpoint, save_policy
+from skytwin.agents import CheckpointError, TD3Agent, load_checkpoint, save_policy
 from skytwin.agents.logbook import CHECKPOINT, POLICY
 from skytwin.config import ConfigError, Validated
 from skytwin.config import ranged as _rng
-from skytwin.learning.driver import Schedule, TrainingRun, drive, validate
+from skytwin.learning.driver import Schedule, TrainingRun, drive
 from skytwin.learning.learner import Learner, to_env_action
 from skytwin.threads import set_torch_threads
 
@@ -141,6 +141,7 @@ class _EnvRun(TrainingRun):
             checkpoint_every=cfg.checkpoint_every_episodes,
             eval_every_steps=cfg.eval_every_steps if self.eval_env is not None else 0,
             progress=cfg.progress,
+            validate_at_end=self.eval_env is not None,
         )
         identity = {"env": env.spec.id if env.spec else type(env).__name__, "seed": cfg.seed}
         super().__init__(env, agent, learner, schedule, out, identity)
@@ -205,11 +206,9 @@ def train(
     run = _EnvRun(env_fn, eval_env_fn, agent, run_cfg, out)
     try:
         if state is not None:
+            _check_identity(state, run, out)
             run.restore(state)
         drive(run)
-        evaluations = run.counters.evaluations
-        if run.eval_env is not None and (not evaluations or evaluations[-1][0] != run.learner.step):
-            validate(run)
         save_policy(agent, out / POLICY, {"run": dataclasses.asdict(run_cfg)})
     finally:
         run.close()
@@ -218,3 +217,12 @@ def train(
     return TrainResult(
         step, c.episode, agent.n_updates, evaluations, out, time.perf_counter() - start
     )
+
+
+def _check_identity(state: dict[str, Any], run: _EnvRun, out: Path) -> None:
+    """Refuse to resume a run of another env or seed (older checkpoints hold none)."""
+    saved = state.get("identity")
+    if saved is not None and saved != run.identity:
+        raise CheckpointError(
+            out / CHECKPOINT, f"is a run of {saved}, not of {run.identity}: another out_dir"
+        )

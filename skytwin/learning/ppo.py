@@ -15,8 +15,14 @@ last observation's value (the observation the reset step starts from), one that 
 (all served, crashed) does not.
 
 Rewards are scaled as Gymnasium's ``NormalizeReward`` (CleanRL's PPO) does: divided by
-the running standard deviation of each mission's discounted return; the episode returns
-logged are the env's own.
+the running standard deviation of each mission's discounted return, then clipped to
++-10; the episode returns logged are the env's own.
+
+The step count moves once a rollout and its update are whole: a run interrupted inside
+one keeps the step of the last whole one (an update cut short has moved the agent, the
+reward scale and the missions' streams move on; a resume starts fresh cities anyway).
+The learning rate anneals over the run's ``--steps`` as given now: a run resumed with
+more steps anneals over the new total from where it is.
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ import numpy as np
 import torch
 
 from skytwin.learning.learner import Episode, mission_info
+
+REWARD_CLIP = 10.0
+"""Scaled rewards are clipped to +- this."""
 
 
 class RunningScale:
@@ -90,6 +99,7 @@ class PPOLearner:
         flat["advantages"] = advantages.reshape(-1)[valid].astype(np.float32)
         flat["returns"] = (advantages + roll["values"]).reshape(-1)[valid].astype(np.float32)
         self._losses = agent.update(flat, self.rng, lr) if valid.any() else self._losses
+        self.step += valid.size  # counted once the rollout and its update are whole
         losses = self._losses
         return [Episode(ret, length, info, losses, False) for ret, length, info in roll["ended"]]
 
@@ -118,7 +128,6 @@ class PPOLearner:
                 self._returns[i], self._lengths[i], self._discounted[i] = 0.0, 0, 0.0
             self._resetting = done[t].copy()
             self._obs = next_obs
-            self.step += n
         return {
             "obs": obs, "actions": actions, "logp": logp, "values": values, "rewards": rewards,
             "terminated": terminated, "done": done, "valid": valid, "ended": ended,
@@ -126,10 +135,14 @@ class PPOLearner:
         }  # fmt: skip
 
     def _scaled(self, reward: np.ndarray, live: np.ndarray, gamma: float) -> np.ndarray:
-        """``reward`` over the running std of the discounted returns (live missions)."""
+        """``reward`` scaled by the running std of the discounted returns, clipped.
+
+        The std is of the live missions' discounted returns; the clip is
+        +-``REWARD_CLIP`` (as CleanRL's PPO does).
+        """
         self._discounted[live] = self._discounted[live] * gamma + reward[live]
         self.scale.update(self._discounted[live])
-        return reward / self.scale.std
+        return np.clip(reward / self.scale.std, -REWARD_CLIP, REWARD_CLIP)
 
     # checkpoints ---------------------------------------------------------------------
     def state(self, with_buffer: bool = True) -> dict[str, Any]:

@@ -124,7 +124,7 @@ def check_envs(method: Method, spec: RunSpec, cfg: Config, state, out: Path) -> 
             f"--envs {spec.envs}: the run in {out} was trained with --envs {saved} (its buffer"
             f" and streams are laid out for that); pass --envs {saved}"
         )
-    if spec.envs == 1:
+    if spec.envs == 1 and method.algo != "ppo":  # PPO steps the batched env even of 1
         return
     if method.teacher:
         raise TrainingError(

@@ -291,7 +291,8 @@ def fly_candidate(
     """
     ref = env.unwrapped
     fork = ref.sim.fork(cand.method.boundary, cand.method.shield)
-    fork.obstacle_vetoes = True  # a candidate flies as it flies (the reference may not veto)
+    if cand.method.kind != "planner":  # a method flies as it flies; the reference's own
+        fork.obstacle_vetoes = True  # candidates keep its flag (no noisy-twin veto)
     if cand.full_map:
         twin = fork.twin
         full = np.ones(twin.known.shape, dtype=bool)
