@@ -216,3 +216,6 @@ def test_a_fork_in_another_shield_mode_flies_as_a_mission_made_in_that_mode():
         np.testing.assert_array_equal(fork.state_height_m(), made["snapshot"].state_height_m())
     assert fork.shield_mode == "snapshot" and made["twin"].shield_mode == "twin"
     assert averted > 0  # the check met the shield
+    snapshot_env = make_env(with_shield(get_method("scripted"), "snapshot"), cfg)
+    with pytest.raises(ValueError, match="shield mode 'twin'"):
+        snapshot_env.reset(options={"simulator": made["twin"].fork()})  # a twin-mode slot 0

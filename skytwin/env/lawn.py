@@ -244,6 +244,11 @@ class LawnEnv(gym.Env):
                 "options['simulator'] must be a Simulator at slot 0, given alone; got "
                 f"{type(sim).__name__} with {sorted(options)}"
             )
+        elif sim.shield_mode != self.shield:
+            raise ValueError(
+                f"options['simulator'] flies shield mode {sim.shield_mode!r}, this env "
+                f"{self.shield!r}: fork it in this mode (Simulator.fork(shield_mode=...))"
+            )
         self.sim, scene = sim, sim.scene
         tallest_m = float(scene.box_max_m[:, 2].max(initial=0.0))
         self._builder.reset(scene.users_m, self.sim.schedule, tallest_m)
