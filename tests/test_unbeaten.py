@@ -50,10 +50,11 @@ def test_the_world_ignores_the_band_rule_and_fills_missing_keys():
     assert world_key(to_dict(Config().override({"fleet.n_uavs": 3}))) != world_key(full)
 
 
-def test_the_committed_evaluations_beat_the_reference_by_at_most_one_slot():
+def test_the_committed_evaluations_beat_the_reference_by_at_most_half_a_second():
     """Over every committed evaluation the reference completes every city that any method
-    completes, and no mission beats it by more than one slot (1.2 s). Issue 35 asks for
-    0.5 s: one noise-trained mission (noisy/paper city 7) still beats it by one slot."""
+    completes, and no mission beats it by more than 0.5 s (issue 35; a slot is 1.2 s, so
+    none beats it at all: the last one, a noise-trained run on noisy paper city 7, was
+    mended by flying the noisy reference's candidates in their own shield modes)."""
     suites, _ = measure()
     assert suites and all(not s.misses for s in suites), [s.misses for s in suites]
-    assert max(s.largest_margin_s for s in suites) <= Config().slot.slot_s + 1e-6
+    assert max(s.largest_margin_s for s in suites) <= 0.5
