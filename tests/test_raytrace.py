@@ -61,11 +61,15 @@ def test_the_report_of_hand_made_links():
 def test_traced_los_links_match_the_geometry_and_friis():
     """A LoS link over the ground: the ray tracer's LoS path alone is Friis to 1e-3 dB;
     the building's shadow is NLoS for both."""
-    pytest.importorskip("sionna.rt", reason="the optional extra rt (Sionna RT) is absent")
     import tempfile
     from pathlib import Path
 
-    from skytwin.radio.raytrace import trace
+    from skytwin.radio.raytrace import RayTracerMissingError, _sionna, trace
+
+    try:
+        _sionna()  # the extra, and Dr.Jit's LLVM on a CPU
+    except RayTracerMissingError as err:
+        pytest.skip(f"the optional extra rt cannot run here: {err}")
 
     with tempfile.TemporaryDirectory() as tmp:
         xml = write_mitsuba_scene(SCENE, (1000.0, 1000.0), Path(tmp))
