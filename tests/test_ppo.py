@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from gymnasium.wrappers.utils import RunningMeanStd
 from typer.testing import CliRunner
 
 from skytwin.agents.ppo import PPOAgent, PPOConfig
 from skytwin.jobs.cli import app
-from skytwin.learning.ppo import RunningScale, _advantages
+from skytwin.learning.ppo import _advantages
 
 RUNNER = CliRunner()
 
@@ -64,7 +65,7 @@ def test_advantages_equal_the_discounted_sum_of_deltas_up_to_each_episode_end():
 def test_the_running_scale_is_the_variance_of_everything_folded_in():
     rng = np.random.default_rng(0)
     parts = [rng.normal(2.0, 3.0, size=k) for k in (1, 7, 50, 3)]
-    scale = RunningScale()
+    scale = RunningMeanStd(shape=())  # what the learner scales rewards with
     for x in parts:
         scale.update(x)
     everything = np.concatenate(parts)

@@ -31,32 +31,12 @@ from typing import Any
 
 import numpy as np
 import torch
+from gymnasium.wrappers.utils import RunningMeanStd
 
 from skytwin.learning.learner import Episode, mission_info
 
 REWARD_CLIP = 10.0
 """Scaled rewards are clipped to +- this."""
-
-
-class RunningScale:
-    """The running variance of a stream of numbers (Chan et al.'s parallel update)."""
-
-    def __init__(self) -> None:
-        self.count, self.mean, self.var = 1e-4, 0.0, 1.0
-
-    def update(self, x: np.ndarray) -> None:
-        """Fold the values ``x`` in."""
-        if x.size == 0:
-            return
-        mean, var, n = float(x.mean()), float(x.var()), x.size
-        delta, total = mean - self.mean, self.count + n
-        m2 = self.var * self.count + var * n + delta**2 * self.count * n / total
-        self.mean, self.var, self.count = self.mean + delta * n / total, m2 / total, total
-
-    @property
-    def std(self) -> float:
-        """The running standard deviation (never below 1e-4)."""
-        return float(np.sqrt(self.var + 1e-8))
 
 
 class PPOLearner:
@@ -75,7 +55,7 @@ class PPOLearner:
         self.total_steps = int(total_steps)
         self.step = 0
         self.refill_until = 0
-        self.scale = RunningScale()
+        self.scale = RunningMeanStd(shape=())  # Gymnasium's, as its NormalizeReward uses
         self._losses: dict[str, float] = {}
 
     def start(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
@@ -141,8 +121,10 @@ class PPOLearner:
         +-``REWARD_CLIP`` (as CleanRL's PPO does).
         """
         self._discounted[live] = self._discounted[live] * gamma + reward[live]
-        self.scale.update(self._discounted[live])
-        return np.clip(reward / self.scale.std, -REWARD_CLIP, REWARD_CLIP)
+        if live.any():
+            self.scale.update(self._discounted[live])
+        std = float(np.sqrt(self.scale.var + 1e-8))
+        return np.clip(reward / std, -REWARD_CLIP, REWARD_CLIP)
 
     # checkpoints ---------------------------------------------------------------------
     def state(self, with_buffer: bool = True) -> dict[str, Any]:
@@ -152,7 +134,7 @@ class PPOLearner:
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "env_rng": [g.bit_generator.state for g in self.env.mission_rngs],
-            "reward_scale": [self.scale.count, self.scale.mean, self.scale.var],
+            "reward_scale": [float(v) for v in (self.scale.count, self.scale.mean, self.scale.var)],
             "buffer": None,
         }
 
