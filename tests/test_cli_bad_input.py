@@ -149,6 +149,8 @@ TABLE = [
      "--max-minutes 0: the wall-time cap must be > 0 minutes"),
     ("train", "negative time cap", ["--max-minutes", "-2"], "--max-minutes -2: "),
     ("train", "time cap not a number", ["--max-minutes", "nan"], "--max-minutes nan: "),
+    ("train", "validation interval of zero", ["--eval-every-minutes", "0"],
+     "--eval-every-minutes 0.0: the time between validations must be a finite number"),
     ("train", "resume with the time cap spent", ["--out", "{run}", "--resume", "--steps", "200",
      "--max-minutes", "0.0001"], "has already trained"),
     # issue 37: the [energy] section and the battery

@@ -287,3 +287,35 @@ def test_a_resumed_run_refilling_its_buffer_warms_up_first():
     progress, _ = _progress(500)  # buffer kept: it updates from the first step
     assert not progress.warming and progress.bar.desc.startswith("training")
     progress.close()
+
+
+@pytest.mark.parametrize("minutes", [0.5, 60.0])
+def test_validation_by_wall_time_comes_once_an_interval_with_its_steps_and_time(
+    tmp_path, monkeypatch, minutes
+):
+    from types import SimpleNamespace
+
+    from skytwin.learning import driver
+
+    config = tmp_path / "short.toml"
+    config.write_text(SHORT)
+    clock = iter(range(0, 10**6, 7))  # every look at the clock: 7 s later
+    monkeypatch.setattr(driver, "time", SimpleNamespace(monotonic=lambda: next(clock)))
+    run = tmp_path / "run"
+    extra = ("--eval-every", "1", "--eval-every-minutes", str(minutes))
+    result = _train(run, config, 200, *extra)  # 10 episodes of 20 slots
+    assert result.exit_code == 0, result.output
+    rows = _rows(run / "eval.csv")
+    train = {r["episode"]: r for r in _rows(run / "train.csv")}
+    assert len(train) == 10
+    last = rows[-1]  # a run validated by time validates where it ends too
+    assert (last["episode"], last["step"]) == ("10", "200")
+    if minutes == 60.0:  # the run takes minutes of the fake clock, not an hour
+        assert len(rows) == 1  # and --eval-every 1 is replaced, not added to
+        return
+    intervals = [int(float(r["wall_s"]) // 30) for r in rows[:-1]]
+    assert 2 <= len(rows) < 10 and intervals == sorted(set(intervals))
+    for r in rows:  # each at the env steps and time of the episode it followed
+        assert r["step"] == train[r["episode"]]["step"]
+        assert float(r["wall_s"]) >= float(train[r["episode"]]["wall_s"])
+    assert json.loads((run / "policy.json").read_text())["run"]["eval_every_minutes"] == 0.5

@@ -42,6 +42,9 @@ def train(
     batch_size: int = typer.Option(None, help="mini-batch (default 256; 1024 with --envs > 1)"),
     max_minutes: float = typer.Option(None, help="stop cleanly after this wall time (> 0)"),
     eval_every: int = typer.Option(20, min=1, help="episodes between evaluations"),
+    eval_every_minutes: float = typer.Option(
+        None, help="minutes of wall time between evaluations, instead of --eval-every"
+    ),
     checkpoint_every: int = typer.Option(10, min=1, help="episodes between checkpoints"),
     threads: int = typer.Option(1, min=1, help="torch threads"),
     compile_networks: bool = typer.Option(
@@ -83,6 +86,7 @@ def train(
             compile_networks=compile_networks,
             envs=envs,
             utd=utd,
+            eval_every_minutes=eval_every_minutes,
         )
     except ValueError as err:  # a --max-minutes, --envs or --utd that cannot run
         fail(str(err))

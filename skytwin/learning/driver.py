@@ -10,9 +10,10 @@ schedule or the logs holds for every training.
 
 The schedule (:class:`Schedule`): validation after the advance (one episode of one env,
 one vector step or rollout of many) in which the episode count reaches a multiple of
-``eval_every_episodes`` or the step count one of ``eval_every_steps`` (0 turns either
-off), and at the end if asked; a checkpoint after the advance in which the episode count
-reaches a multiple of ``checkpoint_every``; each at most once an advance. A run ends
+``eval_every_episodes``, the step count one of ``eval_every_steps`` or the wall time
+one of ``eval_every_minutes`` (0 turns each off), and at the end if asked; a checkpoint
+after the advance in which the episode count reaches a multiple of ``checkpoint_every``;
+each at most once an advance. A run ends
 at ``steps`` (its last episode cut there; a vector run at the first advance at or past
 it) or, earlier, once ``max_minutes`` of wall time are spent over the whole run,
 resumed parts included.
@@ -59,6 +60,9 @@ class Schedule:
     """Validate after every this many episodes (0: not by episodes)."""
     eval_every_steps: int = 0
     """Validate after the episode that reaches a multiple of this many steps (0: not by steps)."""
+    eval_every_minutes: float = 0.0
+    """Validate after the advance that reaches a multiple of this much wall time (0: not by
+    time): the same validations per minute for runs whose steps cost differently."""
     max_minutes: float | None = None
     """Stop after this much wall time over the whole run (None: no cap)."""
     progress: bool = True
@@ -256,7 +260,7 @@ def drive(run: TrainingRun) -> None:
         run.begin()
         while run.learner.step < run.schedule.steps and not clock.out_of_time():
             before, first = run.learner.step, run.counters.episode
-            moved = before
+            before_s, moved = run.counters.wall_s, before
             for row, losses in run.advance():
                 clock.out_of_time()
                 row["wall_s"] = round(run.counters.wall_s, 1)
@@ -265,7 +269,8 @@ def drive(run: TrainingRun) -> None:
                 progress.episode(run.learner.step - moved, row["return"])
                 moved = run.learner.step
             progress.moved(run.learner.step - moved)
-            _after_advance(run, logs, progress, first, before)
+            clock.out_of_time()
+            _after_advance(run, logs, progress, (first, before, before_s))
         if run.schedule.validate_at_end and not _validated_here(run):
             _validation(run, logs, progress, run.counters.episode)
     finally:
@@ -284,25 +289,38 @@ def _crossed(every: int, before: int, after: int) -> int | None:
 
 
 def _after_advance(
-    run: TrainingRun, logs: RunLog, progress: Progress, first: int, before: int
+    run: TrainingRun, logs: RunLog, progress: Progress, start: tuple[int, int, float]
 ) -> None:
     """The validation and the checkpoint due after an advance (each at most once).
 
-    The advance took the episode count from ``first`` and the step count from
-    ``before`` to where they are now.
+    The advance took the episode count, the step count and the wall time from
+    ``start`` = (episodes, steps, seconds) to where they are now.
     """
     c, schedule, step = run.counters, run.schedule, run.learner.step
+    first, before, before_s = start
     by_episode = _crossed(schedule.eval_every_episodes, first, c.episode)
-    if by_episode is not None or _crossed(schedule.eval_every_steps, before, step) is not None:
+    by_step = _crossed(schedule.eval_every_steps, before, step)
+    if by_episode is not None or by_step is not None or _time_crossed(schedule, before_s, c):
         _validation(run, logs, progress, c.episode if by_episode is None else by_episode)
     if _crossed(schedule.checkpoint_every, first, c.episode) is not None:
         run.checkpoint()
 
 
+def _time_crossed(schedule: Schedule, before_s: float, c: Counters) -> bool:
+    """Whether the wall time passed a multiple of ``schedule.eval_every_minutes``."""
+    every_s = 60.0 * schedule.eval_every_minutes
+    return every_s > 0 and math.floor(c.wall_s / every_s) > math.floor(before_s / every_s)
+
+
 def _validation(run: TrainingRun, logs: RunLog, progress: Progress, episode: int) -> None:
-    """A validation, written to ``eval.csv`` as of episode ``episode``."""
+    """A validation, written to ``eval.csv`` as of episode ``episode``.
+
+    The row also holds the env steps and wall time it came at (``wall_s`` counts the
+    validations before it).
+    """
     row = validate(run)
-    logs.write(EVAL_CSV, {"episode": episode} | row, episode)
+    at = {"episode": episode, "step": run.learner.step, "wall_s": round(run.counters.wall_s, 1)}
+    logs.write(EVAL_CSV, at | row, episode)
     progress.validated(run.validation_text(row))
 
 

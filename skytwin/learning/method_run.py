@@ -106,8 +106,10 @@ class _MethodRun(TrainingRun):
         schedule = Schedule(
             steps=spec.steps,
             checkpoint_every=spec.checkpoint_every,
-            eval_every_episodes=spec.eval_every,
+            eval_every_episodes=0 if spec.eval_every_minutes else spec.eval_every,
+            eval_every_minutes=spec.eval_every_minutes or 0.0,
             max_minutes=spec.max_minutes,
+            validate_at_end=spec.eval_every_minutes is not None,  # its last minute too
         )
         super().__init__(env, agent, learner, schedule, out, run_identity(method, spec, cfg))
         if not vector:

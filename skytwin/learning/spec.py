@@ -44,6 +44,8 @@ class RunSpec:
     compile_networks: bool = False
     envs: int = 1
     utd: float | None = None
+    eval_every_minutes: float | None = None
+    """Validate by wall time instead of every ``eval_every`` episodes (None: by episodes)."""
 
     def __post_init__(self) -> None:
         """Refuse a cap of 0 minutes, envs or batch < 1, utd <= 0 or utd with a train_freq.
@@ -55,6 +57,14 @@ class RunSpec:
             raise ValueError(
                 f"--max-minutes {self.max_minutes:g}: the wall-time cap must be > 0 minutes; "
                 "leave it out for none"
+            )
+        if self.eval_every_minutes is not None and not (
+            math.isfinite(self.eval_every_minutes) and self.eval_every_minutes > 0
+        ):
+            raise ValueError(
+                f"--eval-every-minutes {self.eval_every_minutes!r}: the time between "
+                "validations must be a finite number of minutes > 0; leave it out to "
+                "validate every --eval-every episodes"
             )
         if not (isinstance(self.envs, int) and self.envs >= 1):
             raise ValueError(f"--envs {self.envs!r}: the number of envs must be an integer >= 1")
@@ -78,10 +88,16 @@ class RunSpec:
         return self.utd
 
     def record(self) -> dict[str, Any]:
-        """The spec as ``policy.json`` records it (``envs`` and ``utd`` when not 1 env's)."""
+        """The spec as ``policy.json`` records it.
+
+        ``envs`` and ``utd`` only when not one env's, ``eval_every_minutes`` only when set:
+        the records made before them stay as they were.
+        """
         spec = dataclasses.asdict(self)
         if self.envs == 1 and self.utd is None:
-            del spec["envs"], spec["utd"]  # the records of one env stay as they were
+            del spec["envs"], spec["utd"]
+        if self.eval_every_minutes is None:
+            del spec["eval_every_minutes"]
         return spec
 
 
