@@ -30,7 +30,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from skytwin.paths import results_dir, shipped
+import numpy as np
+
+from skytwin.paths import shipped
 
 MINUTES = 10.0
 """Each run's wall time [min] (the issue's "within 10 minutes of training" target)."""
@@ -131,6 +133,67 @@ def records(suite: str, recipe: str) -> dict[int, dict[str, Any]]:
     return dict(sorted(out.items()))
 
 
-def figures_dir() -> Path:
-    """The committed race figures (``results/figures/<suite>/fig_race.*``)."""
-    return results_dir() / "figures"
+BASELINE = "scripted-ego-glide-safe"
+"""The hand rule each recipe is compared with on the same cities (what learning must beat)."""
+
+
+def _scenarios(path: Path) -> list[list[dict]] | None:
+    """The scenario rows of each run of an evaluation file (None: no such file)."""
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text(encoding="utf-8"))
+    if "runs" in data:
+        return [run["scenarios"] for run in data["runs"].values()]
+    return [data["scenarios"]]
+
+
+def _span(values: list[float], fmt: str) -> str:
+    low, high = min(values), max(values)
+    return fmt.format(low) if low == high else f"{fmt.format(low)} .. {fmt.format(high)}"
+
+
+def run_lines(suite: str) -> list[str]:
+    """Markdown rows, one per recipe: its runs' steps, updates and minutes on ``suite``
+    (from the records) and the held-out outcome over its runs ("not raced yet": none)."""
+    out = ["| recipe | runs | env steps a run | updates a run | minutes a run "
+           "| completed (runs) | crash-free (runs) | mission time [s] (completed) |",
+           "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for recipe, r in RECIPES.items():
+        recs, runs = records(suite, recipe), _scenarios(evaluation_path(suite, recipe))
+        if not recs:
+            out.append(f"| `{recipe}` ({r.what}) | 0 | not raced yet | | | | | |")
+            continue
+        steps = _span([x["steps"] for x in recs.values()], "{:,}").replace(",", " ")
+        updates = _span([x["updates"] for x in recs.values()], "{:,}").replace(",", " ")
+        minutes = _span([x["wall_time_s"] / 60 for x in recs.values()], "{:.1f}")
+        cells = ["-", "-", "-"]
+        if runs:
+            done = [np.mean([s["completed"] for s in run]) for run in runs]
+            safe = [np.mean([s["crashes"] == 0 for s in run]) for run in runs]
+            times = [s["mission_time_s"] for run in runs for s in run if s["completed"]]
+            cells = [_span(done, "{:.0%}"), _span(safe, "{:.0%}"),
+                     f"{np.mean(times):.1f}" if times else "-"]  # fmt: skip
+        out.append(f"| `{recipe}` ({r.what}) | {len(recs)} | {steps} | {updates} | {minutes} | "
+                   + " | ".join(cells) + " |")  # fmt: skip
+    return out
+
+
+def stats_lines(suite: str) -> list[str]:
+    """Over runs (``skytwin.experiments.tables.hard.run_table``): each recipe's score on
+    the held-out cities (the reference's time over the recipe's, 0 failed), and P(A > B)
+    of each recipe against :data:`BASELINE` and of the batched recipes against today's."""
+    from skytwin.experiments.figures.fig_card import ORACLE, evaluation_folder
+    from skytwin.experiments.tables.hard import run_table
+
+    folder = evaluation_folder(suite)
+    runs = {name: found for name in (ORACLE, BASELINE)
+            if (found := _scenarios(folder / f"{name}.json"))}  # fmt: skip
+    runs |= {r: found for r in RECIPES if (found := _scenarios(evaluation_path(suite, r)))}
+    pairs = tuple((r, BASELINE) for r in RECIPES) + (("td3-16", "td3-1"), ("ppo-64", "td3-1"))
+    return run_table(runs, pairs) if len(runs) > 2 else []
+
+
+def table(suite: str) -> str:
+    """The race's tables on ``suite`` (the runs, then the statistics over runs)."""
+    stats = stats_lines(suite)
+    return "\n".join(run_lines(suite) + ([""] + stats if stats else []))

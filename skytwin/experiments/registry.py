@@ -36,6 +36,7 @@ FIGURES: dict[str, str] = {
     "noisy_twin": "skytwin.experiments.figures.fig_noisy_twin",  # beyond the paper: noisy echoes
     "channels": "skytwin.experiments.figures.fig_channels",  # beyond the paper: 3GPP channels
     "energy": "skytwin.experiments.figures.fig_energy",  # beyond the paper: joules
+    "race": "skytwin.experiments.figures.fig_race",  # beyond the paper: learners per minute
 }
 FLIES_MISSIONS = (
     "state", "trajectory", "datasize", "users", "obstacles", "fleet", "noisy_twin", "channels",

@@ -68,7 +68,14 @@ def _suite_blocks() -> dict[str, str]:
         blocks["hard-noise"] = "\n".join(hard.noise_lines(hard_dir))
     if (EVALUATION_DIR / "helsinki-heavy").is_dir():
         blocks["hard-helsinki"] = evaluation_table(EVALUATION_DIR / "helsinki-heavy")
-    return blocks | noisy.blocks() | study.blocks()
+    return blocks | noisy.blocks() | study.blocks() | _race_blocks()
+
+
+def _race_blocks() -> dict[str, str]:
+    """The race's tables (:mod:`skytwin.experiments.race`), per suite raced."""
+    from skytwin.experiments import race
+
+    return {f"race-{suite}": race.table(suite) for suite in race.SUITES}
 
 
 def fill_text(text: str, blocks: dict[str, str]) -> tuple[str, list[str]]:
