@@ -15,6 +15,7 @@ from skytwin.experiments.statistics.runstats import (
     iqm,
     iqm_interval,
     performance_profile,
+    score_matrix,
 )
 from skytwin.learning.seed_runs import (
     evaluate_runs,
@@ -105,6 +106,18 @@ def test_parse_runs():
 def test_city_scores_are_oracle_over_method_and_zero_on_failure():
     s = city_scores([100.0, None, 50.0], [80.0, 80.0, None])
     assert s[0] == pytest.approx(0.8) and s[1] == 0.0 and np.isnan(s[2])
+
+
+def test_scene_file_flights_pair_with_the_oracle_by_their_gu_draw():
+    def row(gu, t):
+        return {"scenario": "helsinki", "gu_seed": gu, "completed": t is not None,
+                "mission_time_s": t}  # fmt: skip
+
+    oracle = [row(0, 50.0), row(1, 80.0), row(2, 60.0)]
+    run = [row(2, 120.0), row(0, 100.0), row(1, None)]  # another order, one failed
+    assert score_matrix([run], oracle).tolist() == [[0.5, 0.0, 0.5]]
+    with pytest.raises(ValueError, match="not the oracle's"):
+        score_matrix([run[:2]], oracle)
 
 
 def test_iqm_is_the_mean_of_the_middle_half():

@@ -87,16 +87,16 @@ def _wilson(k: int, n: int) -> tuple[float, float]:
 
 def card_row(method: str, runs: list[list[dict]], oracle: list[dict]) -> dict:
     """One method's line of the card (see the module docstring)."""
-    from skytwin.experiments.statistics.runstats import iqm_interval, score_matrix
+    from skytwin.experiments.statistics.runstats import iqm_interval, scenario_key, score_matrix
 
-    ref = {r["scenario"]: r for r in oracle}
+    ref = {scenario_key(r): r for r in oracle}
     flat = [r for run in runs for r in run]
     done = sum(bool(r["completed"]) for r in flat)
     safe = sum(r["crashes"] == 0 for r in flat)
     ratios = [
-        r["mission_time_s"] / ref[r["scenario"]]["mission_time_s"]
+        r["mission_time_s"] / ref[scenario_key(r)]["mission_time_s"]
         for r in flat
-        if r["completed"] and ref.get(r["scenario"], {}).get("completed")
+        if r["completed"] and ref.get(scenario_key(r), {}).get("completed")
     ]
     ratio, half, _ = mean_ci(ratios)
     stat = iqm_interval(score_matrix(runs, oracle, method), np.random.default_rng(0))

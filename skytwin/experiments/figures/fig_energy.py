@@ -24,6 +24,7 @@ from pathlib import Path
 
 from skytwin.config import Config
 from skytwin.experiments.common import Budget, mean_ci, out_dir, run_sweep, sweep_rows, write_csv
+from skytwin.experiments.statistics.runstats import scenario_key
 
 NAME = "fig_energy"
 MAX_SCENARIOS = 10
@@ -66,9 +67,9 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
 
 def _method_row(method: str, rows: list[dict], by: dict, anchor: float) -> dict:
     """Panel (a): time and energy over the cities every method completed."""
-    done = [{r["scenario"] for r in rs if r.get("completed")} for rs in by.values()]
+    done = [{scenario_key(r) for r in rs if r.get("completed")} for rs in by.values()]
     shared = set.intersection(*done) if done else set()
-    mine = [r for r in rows if r["scenario"] in shared]
+    mine = [r for r in rows if scenario_key(r) in shared]
     t_mean, t_ci, n = mean_ci(r["mission_time_s"] for r in mine)
     e_mean, e_ci, _ = mean_ci(r.get("energy_j") for r in mine)
     return {

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from skytwin.config import Config
 from skytwin.experiments.common import Budget, grid_points, mean_ci, out_dir, write_csv
+from skytwin.experiments.statistics.runstats import scenario_key
 
 NAME = "fig_room"
 KNOB = "data_mbit"
@@ -60,11 +61,11 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
 
 def _row(value: float, method: str, rows: list[dict], oracle: list[dict]) -> dict:
     """One point of one method: ratio to the oracle over the cities both completed."""
-    ref = {r["scenario"]: r for r in oracle if r.get("completed")}
+    ref = {scenario_key(r): r for r in oracle if r.get("completed")}
     ratios = [
-        r["mission_time_s"] / ref[r["scenario"]]["mission_time_s"]
+        r["mission_time_s"] / ref[scenario_key(r)]["mission_time_s"]
         for r in rows
-        if r.get("completed") and r["scenario"] in ref
+        if r.get("completed") and scenario_key(r) in ref
     ]
     mean, half, _ = mean_ci(ratios)
     return {

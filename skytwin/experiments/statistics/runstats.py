@@ -62,9 +62,18 @@ def city_scores(times_s: list, oracle_s: list) -> np.ndarray:
     return out
 
 
+def scenario_key(row: dict) -> tuple:
+    """A flight's city: the held-out index, or a scenario file and its GU draw.
+
+    Every row of one scene file has the file's name as ``scenario``; its GU draw
+    (``gu_seed``) tells the flights apart.
+    """
+    return row["scenario"], row.get("gu_seed")
+
+
 def _in_order(rows: list[dict], ids: list, what: str) -> list[dict]:
-    """``rows`` in the order of the scenario ids ``ids``; ValueError unless the ids agree."""
-    by_id = {r["scenario"]: r for r in rows}
+    """``rows`` in the order of the scenario keys ``ids``; ValueError unless they agree."""
+    by_id = {scenario_key(r): r for r in rows}
     if len(by_id) != len(rows) or set(by_id) != set(ids):
         missing = sorted(set(ids) - set(by_id), key=str)
         extra = sorted(set(by_id) - set(ids), key=str)
@@ -82,13 +91,13 @@ def _time(row: dict) -> float | None:
 def score_matrix(runs: list[list[dict]], oracle: list[dict], name: str = "method") -> np.ndarray:
     """(runs, cities) normalised scores of a method's runs (:func:`city_scores`).
 
-    Each run's rows are paired with the oracle's by scenario id (``row["scenario"]``), not
+    Each run's rows are paired with the oracle's by city (:func:`scenario_key`), not
     by position; the columns are in the oracle's order.
 
     Raises:
         ValueError: a run's scenario ids are not the oracle's (``name`` says whose).
     """
-    ids = [r["scenario"] for r in oracle]
+    ids = [scenario_key(r) for r in oracle]
     oracle_s = [r.get("mission_time_s") for r in oracle]
     return np.array([
         city_scores([_time(r) for r in _in_order(run, ids, f"{name} run {k}")], oracle_s)

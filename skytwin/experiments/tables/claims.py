@@ -157,7 +157,7 @@ def decide(
     oracle = json.loads(oracle_path.read_text(encoding="utf-8"))["scenarios"]
     score_a = runstats.score_matrix(list(runs_a.values()), oracle, a)
     score_b = runstats.score_matrix(list(runs_b.values()), oracle, b)
-    ids = [r["scenario"] for r in oracle]
+    ids = [runstats.scenario_key(r) for r in oracle]
     logs_a, logs_b = run_logs(a, list(runs_a), train_dir), run_logs(b, list(runs_b), train_dir)
     return {
         "runs": (len(runs_a), len(runs_b)),
@@ -183,7 +183,7 @@ def crash_free(runs: dict[str, list[dict]], ids: list) -> np.ndarray:
     """(runs, cities) 1 where the run's mission on the city did not crash, else 0."""
     out = []
     for rows in runs.values():
-        by_id = {r["scenario"]: r for r in rows}
+        by_id = {runstats.scenario_key(r): r for r in rows}
         out.append([0.0 if by_id[i].get("crashes") else 1.0 for i in ids])
     return np.array(out)
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from skytwin.experiments.common import FIGURES_DIR, mean_ci, number, read_csv
 from skytwin.experiments.figures import fig_sweeps
+from skytwin.experiments.statistics.runstats import scenario_key
 from skytwin.methods import DEFAULT_MISSION_METHOD, METHODS, families
 from skytwin.methods import paired as method_pairs
 from skytwin.paths import models_dir, results_dir
@@ -130,17 +131,12 @@ def claims(rows: list[dict], knob: str) -> list[str]:
     return lines
 
 
-def _key(row: dict) -> tuple:
-    """A flight's scenario: the held-out index, or a scenario file and its GU draw."""
-    return row["scenario"], row.get("gu_seed")
-
-
 def _ratio(rows: list[dict], reference: dict[tuple, float]) -> float:
     """Mean of mission time / reference over the completed missions that have one."""
     pairs = [
-        r["mission_time_s"] / reference[_key(r)]
+        r["mission_time_s"] / reference[scenario_key(r)]
         for r in rows
-        if r.get("completed") and reference.get(_key(r))
+        if r.get("completed") and reference.get(scenario_key(r))
     ]
     return float(np.mean(pairs)) if pairs else float("nan")
 
@@ -162,7 +158,7 @@ def _runs(folder: Path) -> dict[str, dict]:
 def _oracle_times(runs: dict[str, dict]) -> dict[tuple, float]:
     """Scenario -> planner-oracle's mission time, where the oracle completed."""
     return {
-        _key(r): r["mission_time_s"]
+        scenario_key(r): r["mission_time_s"]
         for r in runs.get("planner-oracle", {}).get("scenarios", [])
         if r.get("completed")
     }
@@ -180,7 +176,7 @@ def evaluation_table(folder: Path = EVALUATION_DIR, models: Path = MODELS_DIR) -
     runs = _runs(folder)
     oracle = _oracle_times(runs)
     bound = {
-        _key(r): r["lower_bound_s"]
+        scenario_key(r): r["lower_bound_s"]
         for run in runs.values()
         for r in run["scenarios"]
         if r.get("lower_bound_s")
@@ -220,8 +216,8 @@ def paired(a_rows: list[dict], b_rows: list[dict]) -> dict:
         completed, the mean of a's mission time minus b's with its 95% t-interval, and
         how often each was faster (the rest are ties, to the slot).
     """
-    b_by = {_key(r): r for r in b_rows}
-    both = [(r, b_by[_key(r)]) for r in a_rows if _key(r) in b_by]
+    b_by = {scenario_key(r): r for r in b_rows}
+    both = [(r, b_by[scenario_key(r)]) for r in a_rows if scenario_key(r) in b_by]
     done = [(ra, rb) for ra, rb in both if ra["completed"] and rb["completed"]]
     diffs = [ra["mission_time_s"] - rb["mission_time_s"] for ra, rb in done]
     mean, half, _ = mean_ci(diffs)
