@@ -14,7 +14,8 @@ Each ``Simulator.step(action)``:
     7. serves one GU (TDMA): among unserved GUs within the cone (3-D distance
        <= z / cos beta_com), the target GU (first unserved in the schedule) if it is
        there, else the nearest; LoS by the true buildings; fading drawn from ``rng``;
-       data min(R_bu, R_uk) * delta_2;
+       data min(R_bu, R_uk) * delta_2 (with ``radio.model = "raytraced"`` the two links'
+       large-scale gains are read from the city's radio maps, ``skytwin.radio.radiomap``);
     8. books the slot's energy (``skytwin.energy``) from the motion flown, p to where the
        UAV ends (a vetoed or crashed slot hovers).
 Reward and termination live above this layer (the env).
@@ -151,6 +152,11 @@ class Simulator:
         self._twin = make_twin(cfg, grid, self.true_height_m, rng)
         drawn = cfg.radio.los == "probability"  # its own stream: the fading stays as it is
         self._los_rng = rng.spawn(1)[0] if drawn else None
+        self._traced = None
+        if cfg.radio.model == "raytraced":
+            from skytwin.radio.radiomap import channel_for
+
+            self._traced = channel_for(scene, cfg)
         self.truth_view = TruthView(self.true_height_m)
         self._coverage = CoverageMap(grid)
         self._users = [tuple(u) for u in scene.users_m.tolist()]
@@ -383,7 +389,10 @@ class Simulator:
         radio, pos, user = self.cfg.radio, self._pos, self._users[k]
         dist = np.array([math.dist(pos, radio.bs_m), math.dist(pos, user)])
         link_los = self._link_los(pos, user)
-        loss = large_scale_loss_db(dist, link_los, radio, pos[2])
+        if self._traced is not None:
+            loss = self._traced.loss_db(pos, k)
+        else:
+            loss = large_scale_loss_db(dist, link_los, radio, pos[2])
         power = fading_power(self._rng, link_los, radio)
         r_bu, r_uk = rate_bps(np.array([radio.p_bs_dbm, radio.p_uav_dbm]), loss, power, radio)
         return float(r_bu), float(r_uk)

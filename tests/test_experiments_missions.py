@@ -152,13 +152,13 @@ def test_a_missing_policy_stops_the_sweep_with_a_clear_error(tmp_path):
 
 def test_the_channels_figure_flies_each_model_on_the_same_cities(tmp_path, policies):
     """One row per channel model and method; the same cities each time (issue 40)."""
-    from skytwin.config import RADIO_MODELS
+    from skytwin.config import FORMULA_MODELS
 
     budget = _budget(policies, scenarios=2, methods=("scripted-ego-glide-safe",))
     made = make_figure("channels", cfg=CFG, out=tmp_path, budget=budget)
     assert made["png"].stat().st_size > 10_000
     rows = read_csv(tmp_path / "fig_channels.csv")
-    assert [r["radio_model"] for r in rows] == list(RADIO_MODELS)
+    assert [r["radio_model"] for r in rows] == list(FORMULA_MODELS)
     assert {r["missions"] for r in rows} == {"2"}
 
 

@@ -24,6 +24,7 @@ from skytwin.config.checks import ConfigError, Validated, ranged
 from skytwin.config.sections import (
     BOUNDARY_MODES,
     FOOTPRINTS,
+    FORMULA_MODELS,
     LOS_MODELS,
     ON_CRASH,
     RADIO_MODELS,
@@ -43,7 +44,8 @@ from skytwin.config.sections import (
 )
 
 __all__ = [
-    "BOUNDARY_MODES", "FOOTPRINTS", "LOS_MODELS", "ON_CRASH", "RADIO_MODELS", "SENSING_MODELS",
+    "BOUNDARY_MODES", "FOOTPRINTS", "FORMULA_MODELS", "LOS_MODELS", "ON_CRASH", "RADIO_MODELS",
+    "SENSING_MODELS",
     "AreaConfig", "CityConfig",
     "Config", "ConfigError", "EnergyConfig", "FleetConfig", "MissionConfig", "RadioConfig",
     "RewardConfig", "SchedulerConfig", "SensingConfig", "SlotConfig", "TD3Config",

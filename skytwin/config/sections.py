@@ -23,10 +23,13 @@ drawn in the state and revealed by sensing: ``cone``, z tan(beta) (the cone's gr
 footprint: ground points within the paper's range z / cos(beta) as a 3-D distance), or
 ``disk``, z / cos(beta) taken as a horizontal radius (as the paper's state section draws
 the circles of radius d_sen and d_com). Service always uses the 3-D distance z / cos(beta_com)."""
-RADIO_MODELS = ("paper", "3gpp-uma-av", "3gpp-umi-av", "3gpp-rma-av")
-"""``radio.model``: the paper's free space plus a fixed LoS / NLoS excess, or a 3GPP TR
-36.777 aerial-vehicle model (urban macro, urban micro, rural macro;
-``skytwin.radio.aerial``)."""
+FORMULA_MODELS = ("paper", "3gpp-uma-av", "3gpp-umi-av", "3gpp-rma-av")
+"""The models that are a formula of distance, height and LoS: the paper's free space plus a
+fixed LoS / NLoS excess, or a 3GPP TR 36.777 aerial-vehicle model (urban macro, urban
+micro, rural macro; ``skytwin.radio.aerial``)."""
+RADIO_MODELS = (*FORMULA_MODELS, "raytraced")
+"""``radio.model``: a formula (:data:`FORMULA_MODELS`) or ``raytraced``, the path gain of
+the city itself from Sionna RT's radio maps (``skytwin.radio.radiomap``)."""
 LOS_MODELS = ("geometry", "probability")
 """``radio.los``: a link is LoS when its segment meets no building (the paper; the BS-UAV
 link always LoS), or drawn each slot from the 3GPP model's LoS probability."""
@@ -205,8 +208,22 @@ class RadioConfig(Validated):
     """Which reading of the footprints' radius (:data:`FOOTPRINTS`): ``cone`` (z tan(beta),
     the default) or ``disk`` (z / cos(beta), horizontal)."""
     model: str = "paper"
-    """The path loss (:data:`RADIO_MODELS`): ``paper`` (free space + gamma_LoS / gamma_NLoS)
-    or a 3GPP aerial model, whose loss replaces the free space and the gammas."""
+    """The path loss (:data:`RADIO_MODELS`): ``paper`` (free space + gamma_LoS / gamma_NLoS),
+    a 3GPP aerial model, whose loss replaces the free space and the gammas, or
+    ``raytraced`` (the city's ray-traced path gain, read from a radio map)."""
+    map_cell_m: float = _rng(10.0, 1.0, 1000.0)
+    """``raytraced``: the radio map's cell edge [m] (the gain is the cell's)."""
+    map_layer_m: float = _rng(10.0, 1.0, 1000.0)
+    """``raytraced``: the altitude between the map's layers [m], from the band's floor up
+    (linear in power between two layers)."""
+    map_samples: int = _rng(1_000_000, 1_000, 10**9)
+    """``raytraced``: rays Sionna RT shoots per GU for a layer (a GU's links are short and
+    steep: the cone keeps them within z / cos(beta_com))."""
+    map_bs_samples: int = _rng(10_000_000, 1_000, 10**10)
+    """``raytraced``: rays per layer for the BS, whose links run far and flat (fewer rays
+    reach a far cell; one BS map serves every GU draw of a city)."""
+    map_depth: int = _rng(2, 0, 6)
+    """``raytraced``: the ray tracer's interactions per path (reflections, diffraction)."""
     los: str = "geometry"
     """Where a link's LoS comes from (:data:`LOS_MODELS`); ``probability`` needs a 3GPP
     model."""
@@ -222,10 +239,11 @@ class RadioConfig(Validated):
                     f"radio.{name} = {getattr(self, name)!r} is unknown; allowed: "
                     f"{', '.join(allowed)}"
                 )
-        if self.los == "probability" and self.model == "paper":
+        if self.los == "probability" and self.model not in FORMULA_MODELS[1:]:
             raise ConfigError(
                 "radio.los = 'probability' needs a 3GPP model's LoS probability; set "
-                f"radio.model to one of {', '.join(RADIO_MODELS[1:])}, or radio.los = 'geometry'"
+                f"radio.model to one of {', '.join(FORMULA_MODELS[1:])}, or radio.los = "
+                f"'geometry' (radio.model is {self.model!r})"
             )
 
 

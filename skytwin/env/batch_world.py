@@ -97,6 +97,11 @@ class BatchWorld:
                 f"radio.los = {cfg.radio.los!r} is not batched yet; the batched env draws no"
                 " LoS (radio.los = 'geometry')"
             )
+        if cfg.radio.model == "raytraced":
+            raise ValueError(
+                "radio.model = 'raytraced' is not batched yet; the batched env reads a formula"
+                " (fly the ray-traced channel with the single env)"
+            )
         if not cfg.sensing.exact:
             raise ValueError(
                 f"sensing.model = {cfg.sensing.model!r} is not batched yet; the batched env"

@@ -1,4 +1,4 @@
-"""``skytwin radio check``: the channel model against a ray tracer on one city.
+"""``skytwin radio check`` and ``radio map``: the model against a ray tracer; traced maps.
 
 Commands of the ``skytwin`` command line over :mod:`skytwin.radio.raytrace` (the optional
 extra ``rt``). The options are checked before any work (bad input exits 2 with one line,
@@ -98,3 +98,41 @@ def _summary(r: dict) -> str:
         f"{part('nlos_excess_db')} against gamma_NLoS {r['gamma_nlos_db']} dB; "
         f"{r['unreached_links']} links no path reached"
     )
+
+
+@radio_app.command("map")
+def radio_map(
+    scene: str = typer.Option(..., help="scenario file or shipped scene (its BS and GU draws)"),
+    gu_seeds: str = typer.Option("0:10", help="GU draws A:B over the city (as evaluate's)"),
+    suite: str = SUITE,
+    config: str = CONFIG,
+    sets: list[str] = SETS,
+) -> None:
+    """Trace and cache the radio maps radio.model = raytraced flies on (the extra rt)."""
+    import json
+    import time
+
+    from skytwin.evaluate import parse_seeds
+    from skytwin.radio.radiomap import cache_dir, channel_for
+    from skytwin.radio.raytrace import RayTracerMissingError
+    from skytwin.scenes.file import SceneFileError, draw_users
+
+    cfg = config_from(config, [*(sets or []), "radio.model=raytraced"], suite)
+    scene_file = _scene_file(scene, cfg)
+    try:
+        draws = parse_seeds(gu_seeds, "--gu-seeds")
+    except ValueError as err:
+        fail(str(err))
+    before = set(cache_dir().glob("*.npz")) if cache_dir().is_dir() else set()
+    start = time.perf_counter()
+    for seed in draws:
+        try:
+            drawn = draw_users(scene_file, cfg, len(scene_file.users_m), seed)
+            channel_for(drawn.scene(), drawn.config(cfg), progress=True)
+        except (SceneFileError, RayTracerMissingError) as err:
+            fail(str(err))
+    traced = len(set(cache_dir().glob("*.npz")) - before)
+    seconds = round(time.perf_counter() - start, 1)
+    result = {"scene": scene, "gu_seeds": gu_seeds, "maps_traced": traced,
+              "seconds": seconds, "cache": str(cache_dir())}  # fmt: skip
+    typer.echo(json.dumps(result))

@@ -68,6 +68,8 @@ def service_floor_slots(cfg: Config) -> int:
     """Least number of slots any GU needs (1 with fading; see the module docstring)."""
     if cfg.radio.fading:
         return 1
+    if cfg.radio.model == "raytraced":
+        return 1  # a ray-traced gain has no least loss in closed form: one slot at least
     # the least loss of any position: directly above the GU at the lowest altitude (every
     # model's LoS loss grows with the distance and, at distance = height, with the height)
     loss = large_scale_loss_db(cfg.uav.z_min_m, True, cfg.radio, cfg.uav.z_min_m)

@@ -54,9 +54,9 @@ import math
 
 import numpy as np
 
-from skytwin.config import RADIO_MODELS
+from skytwin.config import FORMULA_MODELS
 
-MODELS = RADIO_MODELS[1:]
+MODELS = FORMULA_MODELS[1:]
 """The 3GPP aerial models (``radio.model`` values besides ``paper``)."""
 
 PATH_LOSS_HEIGHTS_M = {

@@ -12,7 +12,9 @@ The BS-UAV link is always LoS (paper's assumption). A link exists only inside th
 communication cone: 3-D distance <= z / cos(beta_com). With ``radio.model`` a 3GPP
 aerial model (``skytwin.radio.aerial``) its median path loss at the UAV's height replaces
 the free space and the gammas; with ``radio.los = "probability"`` the simulator draws
-each link's LoS from that model's LoS probability.
+each link's LoS from that model's LoS probability. With ``radio.model = "raytraced"``
+the simulator reads each link's gain from the city's ray-traced radio maps
+(``skytwin.radio.radiomap``).
 
 Choice where the paper is silent: distances below 1 m are clamped to 1 m before the
 logarithm, so a GU directly under a UAV at 0 m never yields an infinite rate.
@@ -62,6 +64,9 @@ def large_scale_loss_db(
 
     ``paper``: free-space loss plus gamma_LoS or gamma_NLoS. A 3GPP aerial model: its
     median path loss at the UAV's height (:func:`skytwin.radio.aerial.path_loss_db`).
+    ``raytraced`` has no formula: the simulator reads the city's radio maps
+    (:mod:`skytwin.radio.radiomap`); what plans ahead (the planners' service points)
+    assumes the paper's formula in its place.
 
     Args:
         distance_m: 3-D link distance(s) [m]; clamped to >= 1 m.
@@ -72,7 +77,7 @@ def large_scale_loss_db(
     Returns:
         LSF [dB], the broadcast shape of ``distance_m``, ``los`` (and ``height_m``).
     """
-    if radio.model != "paper":
+    if radio.model not in ("paper", "raytraced"):
         if height_m is None:
             raise ValueError(f"radio.model = {radio.model!r} needs the UAV's height_m")
         from skytwin.radio.aerial import path_loss_db

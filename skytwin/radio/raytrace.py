@@ -101,6 +101,24 @@ def _sionna() -> Any:
     return rt
 
 
+def load_traced_scene(xml: Path, carrier_hz: float) -> tuple[Any, Any, Any]:
+    """The Sionna RT scene of ``xml`` at ``carrier_hz``, ``sionna.rt`` and ``mitsuba``.
+
+    Isotropic, vertically polarised single antennas at both ends.
+
+    Raises:
+        RayTracerMissingError: Sionna RT (or its LLVM) is not installed.
+    """
+    rt = _sionna()
+    import mitsuba as mi
+
+    scene = rt.load_scene(str(xml), merge_shapes=False)
+    scene.frequency = float(carrier_hz)
+    scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
+    scene.rx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
+    return scene, rt, mi
+
+
 def trace(
     xml: Path,
     tx_m: np.ndarray,
@@ -114,13 +132,7 @@ def trace(
     The gain is 10 log10 of the summed powers of the paths found (-inf: none found);
     LoS is a valid path with no interaction.
     """
-    rt = _sionna()
-    import mitsuba as mi
-
-    scene = rt.load_scene(str(xml), merge_shapes=False)
-    scene.frequency = float(carrier_hz)
-    scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
-    scene.rx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
+    scene, rt, mi = load_traced_scene(xml, carrier_hz)
     for i, p in enumerate(np.asarray(tx_m, float).tolist()):
         scene.add(rt.Transmitter(f"tx{i}", position=mi.Point3f(*p)))
     for i, p in enumerate(np.asarray(rx_m, float).tolist()):

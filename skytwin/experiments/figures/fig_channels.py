@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from skytwin.config import RADIO_MODELS, Config
+from skytwin.config import FORMULA_MODELS, Config
 from skytwin.experiments.common import Budget, out_dir, run_sweep, write_csv
 from skytwin.methods import DEFAULT_MISSION_METHOD
 
@@ -41,7 +41,7 @@ def run(cfg: Config | None = None, out: str | Path | None = None, budget: Budget
     flown = dataclasses.replace(
         budget, methods=methods, scenarios=min(budget.scenarios, MAX_SCENARIOS)
     )
-    rows = run_sweep(cfg or Config(), KNOB, list(RADIO_MODELS), flown)
+    rows = run_sweep(cfg or Config(), KNOB, list(FORMULA_MODELS), flown)
     write_csv(rows, out_dir(out) / f"{NAME}.csv")
     return rows
 
