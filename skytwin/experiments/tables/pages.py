@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from skytwin.experiments.tables import claims, hard, noisy, study
+from skytwin.experiments.tables import channels, claims, hard, noisy, study
 from skytwin.experiments.tables.report import (
     DENSE_DIR,
     EVALUATION_DIR,
@@ -45,6 +45,7 @@ def readme_blocks() -> dict[str, str]:
         "ablation-strict": ablation_table(STRICT_DIR),
         "ablation-strict-dense": ablation_table(STRICT_DIR / "dense"),
         "scene-helsinki": evaluation_table(SCENES_DIR / "helsinki"),
+        "scene-helsinki-traced": "\n".join(channels.lines(SCENES_DIR / "helsinki")),
         "fleet": fleet_table(),
         "fleet-dense": fleet_table(FIGURES_DIR / "fleet-dense" / "fig_fleet.csv"),
         **_claims_blocks(),
