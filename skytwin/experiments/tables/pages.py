@@ -69,6 +69,9 @@ def _suite_blocks() -> dict[str, str]:
         blocks["hard-noise"] = "\n".join(hard.noise_lines(hard_dir))
     if (EVALUATION_DIR / "helsinki-heavy").is_dir():
         blocks["hard-helsinki"] = evaluation_table(EVALUATION_DIR / "helsinki-heavy")
+        blocks["hard-helsinki-traced"] = "\n".join(
+            channels.lines(EVALUATION_DIR / "helsinki-heavy")
+        )
     return blocks | noisy.blocks() | study.blocks() | _race_blocks()
 
 
