@@ -112,15 +112,16 @@ def evaluate(suite: str, recipe: str, workers: int = 1) -> dict[str, Any]:
     from skytwin.evaluate import parse_seeds
     from skytwin.learning.seed_runs import evaluate_runs, run_policies
     from skytwin.methods import get_method
-    from skytwin.outputs import write_text
+    from skytwin.outputs import prepare_file, write_text
     from skytwin.suites import suite_config
 
+    path = prepare_file(evaluation_path(suite, recipe))  # before the flights, not after
     method = get_method(RECIPES[recipe].method)
     policies = run_policies(recipe, models_folder(suite, recipe).parent)
     cfg = suite_config(suite, {})
     result = evaluate_runs(method, cfg, parse_seeds("0:100"), policies, workers=workers)
     result["recipe"] = recipe
-    write_text(evaluation_path(suite, recipe), json.dumps(result, indent=2) + "\n")
+    write_text(path, json.dumps(result, indent=2) + "\n")
     return result
 
 
