@@ -172,14 +172,18 @@ _SHIPPED: dict[tuple, dict[str, Policy]] = {}
 NOISY_RUNS = "noisy"
 """The folder of ``models/`` holding the runs trained under noisy sensing
 (``<method>/seed-<s>.pt``, docs/design.md section 11)."""
+RACE_RUNS = "race"
+"""The folder of ``models/`` holding the race's runs (``skytwin.experiments.race``)."""
 
 
 def shipped_policies(cfg: Any) -> dict[str, Policy]:
     """Every learned method's shipped policy that flies ``cfg``, by candidate label.
 
-    The default policies (``models/<name>.pt``, labelled by the method's name) and, under
-    noisy sensing, the runs trained with it (``models/noisy/<name>/seed-<s>.pt``,
-    labelled ``<name>@noisy-seed-<s>``). A method without a shipped file, or whose policy
+    The default policies (``models/<name>.pt``, labelled by the method's name); under
+    noisy sensing the runs trained with it (``models/noisy/<name>/seed-<s>.pt``,
+    labelled ``<name>@noisy-seed-<s>``); under exact sensing the race's runs
+    (:func:`_race_files`), one of which completed a city faster than the reference. A
+    method without a shipped file, or whose policy
     was trained on another area, is left out (from a wheel without ``models/`` there are
     none). The policies are deterministic and memoryless, so one loaded copy serves
     every flight.
@@ -209,6 +213,29 @@ def _policy_files(models: Any, noisy: bool) -> dict[str, tuple[str, Any]]:
         if noisy:
             for path in sorted((models / NOISY_RUNS / name).glob("seed-*.pt")):
                 files[f"{name}@noisy-{path.stem}"] = (name, path)
+    if not noisy:
+        files |= _race_files(models)
+    return files
+
+
+def _race_files(models: Any) -> dict[str, tuple[str, Any]]:
+    """The race's runs, labelled ``<method>@race-<suite>-<recipe>-seed-<s>``.
+
+    Each is ``models/race/<suite>/<recipe>/seed-<s>.pt`` with its record naming its method.
+    """
+    import json
+
+    files = {}
+    for path in sorted((models / RACE_RUNS).glob("*/*/seed-*.pt")):
+        record = path.with_suffix(".json")
+        name = (
+            json.loads(record.read_text(encoding="utf-8")).get("method")
+            if record.is_file()
+            else None
+        )
+        if name in METHODS:
+            label = f"{name}@race-{path.parent.parent.name}-{path.parent.name}-{path.stem}"
+            files[label] = (name, path)
     return files
 
 
