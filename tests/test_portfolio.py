@@ -219,3 +219,23 @@ def test_a_fork_in_another_shield_mode_flies_as_a_mission_made_in_that_mode():
     snapshot_env = make_env(with_shield(get_method("scripted"), "snapshot"), cfg)
     with pytest.raises(ValueError, match="shield mode 'twin'"):
         snapshot_env.reset(options={"simulator": made["twin"].fork()})  # a twin-mode slot 0
+
+
+def test_the_race_runs_join_the_portfolio_by_the_method_their_record_names(tmp_path):
+    import json
+    import shutil
+
+    from skytwin.planning.portfolio import RACE_RUNS, _race_files
+
+    folder = tmp_path / RACE_RUNS / "regulated-heavy" / "ppo-64"
+    folder.mkdir(parents=True)
+    shutil.copyfile(MODELS_DIR / "dt-ppo-ego-link.pt", folder / "seed-3.pt")
+    (folder / "seed-3.json").write_text(json.dumps({"method": "dt-ppo-ego-link"}))
+    shutil.copyfile(MODELS_DIR / "dt-ppo-ego-link.pt", folder / "seed-4.pt")  # no record
+    files = _race_files(tmp_path)
+    assert files == {
+        "dt-ppo-ego-link@race-regulated-heavy-ppo-64-seed-3": (
+            "dt-ppo-ego-link",
+            folder / "seed-3.pt",
+        )
+    }
