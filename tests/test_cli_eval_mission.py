@@ -208,6 +208,18 @@ def test_ctrl_c_without_json_or_before_a_mission_says_so_in_one_line(tmp_path, m
     assert list(tmp_path.iterdir()) == []  # nothing flown, nothing written
 
 
+def _as_from_a_shell() -> None:
+    """The child's Ctrl-C as a shell starts a job: SIGINT neither ignored nor blocked.
+
+    A child inherits both from the test process, which is not a terminal's: in the full
+    suite the command sometimes flew all 100 missions through the signal.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def test_ctrl_c_on_the_process_group_stops_the_pool_without_a_traceback(tmp_path):
     """As a terminal's Ctrl-C: SIGINT to the command and its pool workers at once.
 
@@ -228,6 +240,7 @@ def test_ctrl_c_on_the_process_group_stops_the_pool_without_a_traceback(tmp_path
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, as a terminal's foreground job
+        preexec_fn=_as_from_a_shell,
         env=os.environ | {"OMP_NUM_THREADS": "1"},
     )
     first = proc.stderr.readline()  # the first progress line: missions are flying
