@@ -142,3 +142,23 @@ def test_a_traced_map_agrees_with_the_point_tracer_where_the_link_is_clear(cache
     mapped = np.array([10 * math.log10(max(channel.bs.gain_at(p), 1e-30)) for p in pts])
     diff = (mapped - exact[:, 0])[los[:, 0]]
     assert los.sum() >= 15 and abs(np.median(diff)) < 3.0
+
+
+@pytest.mark.parametrize(
+    "command", [["mission"], ["evaluate", "--method", "scripted", "--seeds", "0:1"]]
+)
+def test_a_map_to_trace_without_the_extra_exits_2_saying_how_to_install_it(
+    cache, tmp_path, monkeypatch, command
+):
+    import sys
+
+    from typer.testing import CliRunner
+
+    from skytwin.jobs.cli import app
+
+    monkeypatch.setitem(sys.modules, "sionna.rt", None)  # import sionna.rt fails
+    args = [*command, "--set", "radio.model=raytraced"]
+    args += ["--out", str(tmp_path / "m")] if command == ["mission"] else []
+    got = CliRunner().invoke(app, args)
+    assert got.exit_code == 2, got.output
+    assert "optional extra" in got.output and "Traceback" not in got.output

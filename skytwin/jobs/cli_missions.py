@@ -303,6 +303,7 @@ def mission(
     from skytwin.jobs.mission import run_mission
     from skytwin.methods import MethodError
     from skytwin.outputs import OutputPathError
+    from skytwin.radio.raytrace import RayTracerMissingError
     from skytwin.world.city import SceneGenerationError
 
     m = _method_to_fly(method, policy, shield)
@@ -315,6 +316,8 @@ def mission(
             m, seed, out, animate, policy, cfg=cfg, scene_file=scene_file, html=html
         )
     except (MethodError, SceneGenerationError, OutputPathError, ValueError) as err:
+        fail(str(err))
+    except RayTracerMissingError as err:  # radio.model = raytraced, a map to trace, no extra
         fail(str(err))
     typer.echo(result["summary"])
     typer.echo(f"wrote {', '.join(result['files'])} in {out}")

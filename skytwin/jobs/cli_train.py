@@ -65,6 +65,7 @@ def train(
     from skytwin.learning.learner import TrainingError
     from skytwin.learning.method_run import TrainingInterruptedError, outcome, train_method
     from skytwin.learning.spec import RunSpec
+    from skytwin.radio.raytrace import RayTracerMissingError
 
     m = _method_or_fail(method)
     if not m.learned:
@@ -100,7 +101,7 @@ def train(
     except TrainingInterruptedError as err:
         typer.secho(str(err), fg=typer.colors.YELLOW, err=True)
         raise typer.Exit(code=130) from None
-    except (TrainingError, ConfigError, ValueError, OSError) as err:
+    except (TrainingError, ConfigError, ValueError, OSError, RayTracerMissingError) as err:
         fail(str(err))
     typer.echo(outcome(record, out))
 
